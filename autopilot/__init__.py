@@ -1,0 +1,1 @@
+"""F-16 backstepping autopilot: on-board Morelli model, control laws, MAVLink interface."""

@@ -1,0 +1,57 @@
+"""The one contract shared by the plant, the autopilot and the ground-station tools.
+
+Mode numbers, the HIL_ACTUATOR_CONTROLS channel map, the plant-frame message set and the
+default ports. This module has no dependencies and does no work at import; it is the only
+autopilot module that ``sitl`` and ``gcs_tools`` may import.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+
+class CustomMode(IntEnum):
+    """HEARTBEAT custom_mode values (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED set)."""
+
+    ATTITUDE = 1  # alpha / beta / roll tracking
+    PILOT = 2  # load factor + roll (the pilot's mode)
+    AUTOPILOT = 3  # altitude + climb rate, airspeed, roll or heading hold
+    MISSION = 4  # waypoint guidance (reserved for the mission issue)
+
+
+# HIL_ACTUATOR_CONTROLS.controls[] channel map (PX4 order: roll, pitch, yaw, throttle).
+# Surfaces are normalised by their position limits, -1..1, with the plant's sign convention
+# (positive elevator = trailing edge down, positive aileron = right aileron down, positive
+# rudder decreases r); throttle is the lever, 0..1.
+CH_AILERON = 0
+CH_ELEVATOR = 1
+CH_RUDDER = 2
+CH_THROTTLE = 3
+ELEVATOR_LIMIT_DEG = 25.0
+AILERON_LIMIT_DEG = 21.5
+RUDDER_LIMIT_DEG = 30.0
+
+# ACTUATOR_OUTPUT_STATUS.actuator[] channel map of the plant frame (measured positions, SI).
+ACT_ELEVATOR_RAD = 0
+ACT_AILERON_RAD = 1
+ACT_RUDDER_RAD = 2
+ACT_LEF_RAD = 3
+ACT_THROTTLE = 4
+ACT_POWER_PCT = 5
+ACT_THRUST_N = 6
+ACT_MACH = 7
+ACT_QBAR_PA = 8
+ACT_AERO_OUT_OF_RANGE = 9  # 1.0 when an aerodynamic table input was clamped/extrapolated
+ACT_COUNT = 10
+
+# Default ports (PX4 habit). ``--instance I`` adds 10 * I to each.
+SIM_PORT = 4560  # the plant listens here for the autopilot
+GCS_PORT = 14550  # the autopilot sends to the ground station here
+API_PORT = 14540  # the autopilot sends to the API (MAVSDK) here
+INSTANCE_PORT_STEP = 10
+
+# MAVLink identities.
+AUTOPILOT_SYSID = 1
+AUTOPILOT_COMPID = 1
+PLANT_SYSID = 1
+PLANT_COMPID = 51  # MAV_COMP_ID_USER27: the simulator; any value distinct from 1 works

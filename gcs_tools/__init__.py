@@ -1,0 +1,1 @@
+"""Ground-station tools: command line, scripted missions, Rerun telemetry and replays."""

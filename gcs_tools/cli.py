@@ -1,0 +1,17 @@
+"""``f16-gcs``: command-line ground station (subcommands arrive with the GCS issues)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="f16-gcs", description=__doc__)
+    parser.parse_args(argv)
+    parser.print_help()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

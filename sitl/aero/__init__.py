@@ -1,0 +1,1 @@
+"""Aerodynamic models: table packing/interpolation and the two coefficient build-ups."""

@@ -1,0 +1,257 @@
+"""Plant side of the MAVLink link, sans-IO: plant frame -> one datagram; datagram -> actuators.
+
+Every control step the plant sends ONE datagram holding four MAVLink 2 messages, all stamped
+with the same simulation time ``time_usec`` (only float fields carry state: an F-16 exceeds the
+int16 cm/s range of HIL_STATE_QUATERNION / HIL_GPS):
+
+============================  ===========================================================
+HIL_SENSOR (107)              accelerometer = specific force, body [m/s^2]; gyro = p, q, r
+                              [rad/s]; abs_pressure = static, diff_pressure = qbar [hPa];
+                              pressure_alt [m]; temperature [degC]; no magnetometer
+ODOMETRY (331)                LOCAL_NED -> BODY_FRD: x, y, z = north, east, down [m];
+                              q = quat_nb (w, x, y, z); vx, vy, vz = body velocity [m/s]
+                              (air-relative: the plant has no wind); rates [rad/s];
+                              covariances unknown (NaN first); estimator MOCAP, quality 100
+AOA_SSA (11020)               AOA = alpha, SSA = beta [deg]
+ACTUATOR_OUTPUT_STATUS (375)  actuator[] per ``autopilot.protocol.ACT_*`` (SI), active bits
+============================  ===========================================================
+
+and receives HIL_ACTUATOR_CONTROLS (93) echoing that ``time_usec``, decoded by
+:class:`ActuatorDecoder`. The offline simulator calls exactly these functions, so a lockstep
+UDP run and an offline run see the same float32-rounded values.
+
+Imports: pymavlink (through the wire-format module ``autopilot.mavlink.fastpath``), numpy,
+``autopilot.protocol``; nothing else of ``autopilot``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from autopilot import protocol
+from autopilot.mavlink import fastpath as fp
+from autopilot.mavlink.fastpath import LinkStats, Rejected, RejectReason
+
+__all__ = [
+    "MESSAGES_PER_FRAME",
+    "ActuatorDecoder",
+    "ActuatorFrame",
+    "LinkStats",
+    "PlantFrame",
+    "RejectReason",
+    "Rejected",
+    "encode_plant_frame",
+]
+
+Vector = Sequence[float] | npt.NDArray[np.float64]
+
+MESSAGES_PER_FRAME = 4
+"""Messages in one plant datagram: the sequence number advances by this much per frame."""
+
+_NAN = float("nan")
+_COVARIANCE_UNKNOWN = (_NAN,) + (0.0,) * 20  # MAVLink: NaN in the first element = unknown
+_ACTIVE_MASK = (1 << protocol.ACT_COUNT) - 1
+_ACT_PAD = (0.0,) * (32 - protocol.ACT_COUNT)
+_ODOMETRY_QUALITY = 100  # [%]: the simulator's truth
+_RAD_TO_DEG = 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class PlantFrame:
+    """What the plant publishes at one sample, SI units. Frames: ``_n`` NED, ``_b`` body."""
+
+    time_usec: int
+    """Simulation time of the sample [us] (never the wall clock)."""
+    pos_n_m: Vector
+    """Position north, east, down [m]."""
+    vel_b_mps: Vector
+    """Velocity relative to the air, body axes u, v, w [m/s]."""
+    quat_nb: Vector
+    """Attitude quaternion, body -> NED, scalar first [-]."""
+    omega_b_rps: Vector
+    """Body rates p, q, r [rad/s]."""
+    specific_force_b_mps2: Vector
+    """Accelerometer reading at the CG, body axes [m/s^2]."""
+    alpha_rad: float
+    """Angle of attack [rad]."""
+    beta_rad: float
+    """Sideslip angle [rad]."""
+    airspeed_mps: float
+    """True airspeed [m/s]. Not on the wire: the autopilot recomputes |vel_b_mps| (equal while
+    the plant has no wind)."""
+    static_pressure_pa: float
+    """Static pressure [Pa]."""
+    diff_pressure_pa: float
+    """Differential (pitot - static) pressure = qbar [Pa]."""
+    temperature_K: float
+    """Static air temperature [K]."""
+    pressure_alt_m: float
+    """Pressure altitude [m]."""
+    elevator_rad: float
+    """Elevator position [rad]."""
+    aileron_rad: float
+    """Aileron position [rad]."""
+    rudder_rad: float
+    """Rudder position [rad]."""
+    lef_rad: float
+    """Leading-edge flap position [rad]."""
+    throttle: float
+    """Throttle lever applied [0..1]."""
+    power_pct: float
+    """Engine power level [percent]."""
+    thrust_n: float
+    """Engine thrust [N]."""
+    mach: float
+    """Mach number [-]."""
+    qbar_pa: float
+    """Dynamic pressure [Pa]."""
+    aero_out_of_range: bool
+    """True when an aerodynamic table input was clamped or extrapolated."""
+
+
+def encode_plant_frame(
+    frame: PlantFrame,
+    seq: int,
+    sysid: int = protocol.PLANT_SYSID,
+    compid: int = protocol.PLANT_COMPID,
+) -> bytes:
+    """The plant datagram: HIL_SENSOR, ODOMETRY, AOA_SSA, ACTUATOR_OUTPUT_STATUS (MAVLink 2).
+
+    The messages carry sequence numbers ``seq`` .. ``seq + 3`` (mod 256); pass
+    ``seq + MESSAGES_PER_FRAME`` next time. Byte-identical to four pymavlink ``send()`` calls.
+    Raises ``OverflowError`` for a finite value beyond the float32 range (as pymavlink does):
+    such a plant has diverged.
+    """
+    t = int(frame.time_usec)
+    ax, ay, az = frame.specific_force_b_mps2
+    p, q, r = frame.omega_b_rps
+    n, e, d = frame.pos_n_m
+    q0, q1, q2, q3 = frame.quat_nb
+    u, v, w = frame.vel_b_mps
+    sensor = fp.pack_frame(
+        fp.HIL_SENSOR, seq, sysid, compid,
+        t, ax, ay, az, p, q, r, 0.0, 0.0, 0.0,
+        frame.static_pressure_pa / fp.PA_PER_HPA,
+        frame.diff_pressure_pa / fp.PA_PER_HPA,
+        frame.pressure_alt_m,
+        frame.temperature_K - fp.ZERO_CELSIUS_K,
+        fp.HIL_SENSOR_UPDATED_ACCEL_GYRO_BARO, 0,
+    )  # fmt: skip
+    odometry = fp.pack_frame(
+        fp.ODOMETRY, seq + 1, sysid, compid,
+        t, n, e, d, q0, q1, q2, q3, u, v, w, p, q, r,
+        *_COVARIANCE_UNKNOWN, *_COVARIANCE_UNKNOWN,
+        fp.MAV_FRAME_LOCAL_NED, fp.MAV_FRAME_BODY_FRD, 0,
+        fp.MAV_ESTIMATOR_TYPE_MOCAP, _ODOMETRY_QUALITY,
+    )  # fmt: skip
+    aoa = fp.pack_frame(
+        fp.AOA_SSA, seq + 2, sysid, compid,
+        t, frame.alpha_rad * _RAD_TO_DEG, frame.beta_rad * _RAD_TO_DEG,
+    )  # fmt: skip
+    act = [0.0] * protocol.ACT_COUNT
+    act[protocol.ACT_ELEVATOR_RAD] = frame.elevator_rad
+    act[protocol.ACT_AILERON_RAD] = frame.aileron_rad
+    act[protocol.ACT_RUDDER_RAD] = frame.rudder_rad
+    act[protocol.ACT_LEF_RAD] = frame.lef_rad
+    act[protocol.ACT_THROTTLE] = frame.throttle
+    act[protocol.ACT_POWER_PCT] = frame.power_pct
+    act[protocol.ACT_THRUST_N] = frame.thrust_n
+    act[protocol.ACT_MACH] = frame.mach
+    act[protocol.ACT_QBAR_PA] = frame.qbar_pa
+    act[protocol.ACT_AERO_OUT_OF_RANGE] = 1.0 if frame.aero_out_of_range else 0.0
+    status = fp.pack_frame(
+        fp.ACTUATOR_OUTPUT_STATUS, seq + 3, sysid, compid, t, _ACTIVE_MASK, *act, *_ACT_PAD
+    )
+    return sensor + odometry + aoa + status
+
+
+@dataclass(frozen=True)
+class ActuatorFrame:
+    """Decoded HIL_ACTUATOR_CONTROLS, SI units, clamped to the surface limits."""
+
+    time_usec: int
+    """The plant sample this answers [us] (echoed by the autopilot)."""
+    elevator_rad: float
+    """Elevator command [rad], within +-25 deg."""
+    aileron_rad: float
+    """Aileron command [rad], within +-21.5 deg."""
+    rudder_rad: float
+    """Rudder command [rad], within +-30 deg."""
+    throttle: float
+    """Throttle lever [0..1]."""
+    sysid: int
+    """MAVLink system id of the sender."""
+    compid: int
+    """MAVLink component id of the sender."""
+
+
+_CH_TIME = 0  # wire-order indices into the HIL_ACTUATOR_CONTROLS payload tuple
+_CH0 = 2  # controls[0] follows time_usec and flags
+
+
+class ActuatorDecoder:
+    """Sans-IO decoder of the autopilot's HIL_ACTUATOR_CONTROLS. Never raises.
+
+    Surfaces are denormalised by the ``autopilot.protocol`` limits after clamping to -1..1,
+    throttle is clamped to 0..1 (each clamped frame counted in ``stats.clamped``); a frame
+    with NaN in a used channel is dropped (``stats.nan_dropped``). Bad CRC, truncated and
+    garbage bytes are dropped and counted; other messages are counted in ``stats.ignored``.
+    """
+
+    def __init__(self) -> None:
+        self.stats = LinkStats()
+        self._deframer = fp.Deframer(self.stats)
+
+    def feed(self, datagram: bytes) -> list[ActuatorFrame | Rejected]:
+        """Decode one datagram into actuator frames and rejection events."""
+        st = self.stats
+        st.datagrams += 1
+        out: list[ActuatorFrame | Rejected] = []
+        try:
+            if not isinstance(datagram, bytes):
+                datagram = bytes(datagram)
+            for item in self._deframer.split(datagram):
+                if isinstance(item, Rejected):
+                    out.append(item)
+                elif item.msgid != fp.HIL_ACTUATOR_CONTROLS.msgid or item.values is None:
+                    st.ignored += 1
+                else:
+                    out.append(self._actuators(item))
+        except Exception as exc:  # noqa: BLE001 - a decoder on a socket must not die
+            st.internal_errors += 1
+            out.append(Rejected(RejectReason.INTERNAL_ERROR, repr(exc)))
+        return out
+
+    def _actuators(self, item: fp.RawFrame) -> ActuatorFrame | Rejected:
+        st = self.stats
+        c = item.values
+        assert c is not None
+        ail = c[_CH0 + protocol.CH_AILERON]
+        ele = c[_CH0 + protocol.CH_ELEVATOR]
+        rud = c[_CH0 + protocol.CH_RUDDER]
+        thr = c[_CH0 + protocol.CH_THROTTLE]
+        if ail != ail or ele != ele or rud != rud or thr != thr:
+            st.nan_dropped += 1
+            return Rejected(RejectReason.NAN_CONTROL, f"time_usec {c[_CH_TIME]}")
+        if not (-1.0 <= ail <= 1.0 and -1.0 <= ele <= 1.0 and -1.0 <= rud <= 1.0
+                and 0.0 <= thr <= 1.0):  # fmt: skip
+            st.clamped += 1
+            ail = min(1.0, max(-1.0, ail))
+            ele = min(1.0, max(-1.0, ele))
+            rud = min(1.0, max(-1.0, rud))
+            thr = min(1.0, max(0.0, thr))
+        st.delivered += 1
+        return ActuatorFrame(
+            time_usec=int(c[_CH_TIME]),
+            elevator_rad=ele * fp.ELEVATOR_LIMIT_RAD,
+            aileron_rad=ail * fp.AILERON_LIMIT_RAD,
+            rudder_rad=rud * fp.RUDDER_LIMIT_RAD,
+            throttle=thr,
+            sysid=item.sysid,
+            compid=item.compid,
+        )
