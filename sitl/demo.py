@@ -8,8 +8,19 @@ import sys
 import numpy as np
 
 from sitl.mass import MassProperties
-from sitl.plant import (DEFAULT_PLANT_DT_S, Y_ALPHA, Y_ALT, Y_BETA, Y_PHI, Y_THETA, Y_VT,
-                        PlantConfig, build_params, plant_advance, plant_outputs)
+from sitl.plant import (
+    DEFAULT_PLANT_DT_S,
+    Y_ALPHA,
+    Y_ALT,
+    Y_BETA,
+    Y_PHI,
+    Y_THETA,
+    Y_VT,
+    PlantConfig,
+    build_params,
+    plant_advance,
+    plant_outputs,
+)
 from sitl.trim import TrimTarget, trim
 from sitl.units import RAD_TO_DEG
 

@@ -52,10 +52,12 @@ def quat_from_euler(phi, theta, psi):
 
 
 @nb.njit(cache=True)
-def rigid_body_derivatives(x, force_b, moment_b, mass, jx, jy, jz, jxz, h_eng, g, out):
+def rigid_body_derivatives(x, fx, fy, fz, ml, mm, mn, mass, jx, jy, jz, jxz, h_eng, g, out):
     """Write d/dt of [pos_n(3), vel_b(3), quat_nb(4), omega_b(3)] into ``out[0:13]``.
 
-    ``x[0:13]`` holds that state; ``force_b`` excludes gravity (added here, NED down).
+    ``x[0:13]`` holds that state; the force (fx, fy, fz) [N] excludes gravity (added here,
+    NED down); the moment (ml, mm, mn) [N m] is about the CG; both in body axes. Scalars, not
+    arrays, so the hot path allocates nothing.
     """
     u, v, w = x[3], x[4], x[5]
     q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
@@ -68,9 +70,9 @@ def rigid_body_derivatives(x, force_b, moment_b, mass, jx, jy, jz, jxz, h_eng, g
     out[1] = c[3] * u + c[4] * v + c[5] * w
     out[2] = c[6] * u + c[7] * v + c[8] * w
     # Force equation in body axes: v_dot = F/m + C_bn [0 0 g] - omega x v.
-    out[3] = force_b[0] / mass + g * c[6] + r * v - q * w
-    out[4] = force_b[1] / mass + g * c[7] + p * w - r * u
-    out[5] = force_b[2] / mass + g * c[8] + q * u - p * v
+    out[3] = fx / mass + g * c[6] + r * v - q * w
+    out[4] = fy / mass + g * c[7] + p * w - r * u
+    out[5] = fz / mass + g * c[8] + q * u - p * v
     # Attitude kinematics q_dot = q (x) [0, omega] / 2, plus the norm-keeping term.
     k = QUAT_NORM_GAIN * (1.0 - n2)
     out[6] = 0.5 * (-q1 * p - q2 * q - q3 * r) + k * q0
@@ -81,9 +83,9 @@ def rigid_body_derivatives(x, force_b, moment_b, mass, jx, jy, jz, jxz, h_eng, g
     hx = jx * p - jxz * r + h_eng
     hy = jy * q
     hz = jz * r - jxz * p
-    mx = moment_b[0] - (q * hz - r * hy)
-    my = moment_b[1] - (r * hx - p * hz)
-    mz = moment_b[2] - (p * hy - q * hx)
+    mx = ml - (q * hz - r * hy)
+    my = mm - (r * hx - p * hz)
+    mz = mn - (p * hy - q * hx)
     det = jx * jz - jxz * jxz
     out[10] = (jz * mx + jxz * mz) / det
     out[11] = my / jy

@@ -40,6 +40,37 @@ def make_rk4(f: Any) -> tuple[Any, Any]:
     return step, steps
 
 
+def make_rk4_into(f_into: Any) -> Any:
+    """Compiled ``steps(t, x, u, dt, n, params)`` for an in-place ``f_into(t, x, u, params,
+    out)``: the same RK4 as ``make_rk4`` but with five work vectors allocated once per call
+    instead of ~ten temporaries per step (allocation dominates a 2 us plant step)."""
+
+    @nb.njit(cache=True)
+    def steps(t, x, u, dt, n, params):
+        m = x.size
+        y = x.copy()
+        k1, k2, k3, k4, tmp = (np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+                               np.empty(m))
+        h = 0.5 * dt
+        for i in range(n):
+            ti = t + i * dt
+            f_into(ti, y, u, params, k1)
+            for j in range(m):
+                tmp[j] = y[j] + h * k1[j]
+            f_into(ti + h, tmp, u, params, k2)
+            for j in range(m):
+                tmp[j] = y[j] + h * k2[j]
+            f_into(ti + h, tmp, u, params, k3)
+            for j in range(m):
+                tmp[j] = y[j] + dt * k3[j]
+            f_into(ti + dt, tmp, u, params, k4)
+            for j in range(m):
+                y[j] = y[j] + (dt / 6.0) * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+        return y
+
+    return steps
+
+
 def rk4_step_py(
     f: Callable[[float, np.ndarray, np.ndarray, Any], np.ndarray],
     t: float,

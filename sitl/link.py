@@ -27,8 +27,10 @@ Imports: pymavlink (through the wire-format module ``autopilot.mavlink.fastpath`
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -53,11 +55,22 @@ Vector = Sequence[float] | npt.NDArray[np.float64]
 MESSAGES_PER_FRAME = 4
 """Messages in one plant datagram: the sequence number advances by this much per frame."""
 
-_NAN = float("nan")
-_COVARIANCE_UNKNOWN = (_NAN,) + (0.0,) * 20  # MAVLink: NaN in the first element = unknown
+# Payload packers (prefixes of the fastpath layouts; tests check the whole datagram against
+# pymavlink's send()).
+_SENSOR = fp.HIL_SENSOR.struct
+_ODOMETRY_HEAD = struct.Struct("<Q3f4f3f3f")  # time_usec, x y z, q[4], vx vy vz, rates
+_ODOMETRY_TAIL = struct.pack(
+    "<21f21fBBBBb",
+    float("nan"), *(0.0,) * 20,  # pose_covariance: NaN first = unknown (MAVLink)
+    float("nan"), *(0.0,) * 20,  # velocity_covariance: unknown
+    fp.MAV_FRAME_LOCAL_NED, fp.MAV_FRAME_BODY_FRD,  # frame_id, child_frame_id
+    0,  # reset_counter
+    fp.MAV_ESTIMATOR_TYPE_MOCAP,  # estimator_type: external ground truth (the simulator)
+    100,  # quality [%]
+)  # fmt: skip
+_AOA = fp.AOA_SSA.struct
+_STATUS_HEAD = struct.Struct(f"<QI{protocol.ACT_COUNT}f")  # time_usec, active, actuator[:10]
 _ACTIVE_MASK = (1 << protocol.ACT_COUNT) - 1
-_ACT_PAD = (0.0,) * (32 - protocol.ACT_COUNT)
-_ODOMETRY_QUALITY = 100  # [%]: the simulator's truth
 _RAD_TO_DEG = 180.0 / math.pi
 
 
@@ -133,8 +146,7 @@ def encode_plant_frame(
     n, e, d = frame.pos_n_m
     q0, q1, q2, q3 = frame.quat_nb
     u, v, w = frame.vel_b_mps
-    sensor = fp.pack_frame(
-        fp.HIL_SENSOR, seq, sysid, compid,
+    sensor = _SENSOR.pack(
         t, ax, ay, az, p, q, r, 0.0, 0.0, 0.0,
         frame.static_pressure_pa / fp.PA_PER_HPA,
         frame.diff_pressure_pa / fp.PA_PER_HPA,
@@ -142,17 +154,8 @@ def encode_plant_frame(
         frame.temperature_K - fp.ZERO_CELSIUS_K,
         fp.HIL_SENSOR_UPDATED_ACCEL_GYRO_BARO, 0,
     )  # fmt: skip
-    odometry = fp.pack_frame(
-        fp.ODOMETRY, seq + 1, sysid, compid,
-        t, n, e, d, q0, q1, q2, q3, u, v, w, p, q, r,
-        *_COVARIANCE_UNKNOWN, *_COVARIANCE_UNKNOWN,
-        fp.MAV_FRAME_LOCAL_NED, fp.MAV_FRAME_BODY_FRD, 0,
-        fp.MAV_ESTIMATOR_TYPE_MOCAP, _ODOMETRY_QUALITY,
-    )  # fmt: skip
-    aoa = fp.pack_frame(
-        fp.AOA_SSA, seq + 2, sysid, compid,
-        t, frame.alpha_rad * _RAD_TO_DEG, frame.beta_rad * _RAD_TO_DEG,
-    )  # fmt: skip
+    odometry = _ODOMETRY_HEAD.pack(t, n, e, d, q0, q1, q2, q3, u, v, w, p, q, r) + _ODOMETRY_TAIL
+    aoa = _AOA.pack(t, frame.alpha_rad * _RAD_TO_DEG, frame.beta_rad * _RAD_TO_DEG)
     act = [0.0] * protocol.ACT_COUNT
     act[protocol.ACT_ELEVATOR_RAD] = frame.elevator_rad
     act[protocol.ACT_AILERON_RAD] = frame.aileron_rad
@@ -164,10 +167,14 @@ def encode_plant_frame(
     act[protocol.ACT_MACH] = frame.mach
     act[protocol.ACT_QBAR_PA] = frame.qbar_pa
     act[protocol.ACT_AERO_OUT_OF_RANGE] = 1.0 if frame.aero_out_of_range else 0.0
-    status = fp.pack_frame(
-        fp.ACTUATOR_OUTPUT_STATUS, seq + 3, sysid, compid, t, _ACTIVE_MASK, *act, *_ACT_PAD
+    # actuator[ACT_COUNT..31] are zero: left to the MAVLink 2 payload truncation
+    status = _STATUS_HEAD.pack(t, _ACTIVE_MASK, *act)
+    return (
+        fp.frame(fp.HIL_SENSOR.msgid, sensor, seq, sysid, compid)
+        + fp.frame(fp.ODOMETRY.msgid, odometry, seq + 1, sysid, compid)
+        + fp.frame(fp.AOA_SSA.msgid, aoa, seq + 2, sysid, compid)
+        + fp.frame(fp.ACTUATOR_OUTPUT_STATUS.msgid, status, seq + 3, sysid, compid)
     )
-    return sensor + odometry + aoa + status
 
 
 @dataclass(frozen=True)
@@ -190,6 +197,7 @@ class ActuatorFrame:
     """MAVLink component id of the sender."""
 
 
+_ID_CONTROLS = fp.HIL_ACTUATOR_CONTROLS.msgid
 _CH_TIME = 0  # wire-order indices into the HIL_ACTUATOR_CONTROLS payload tuple
 _CH0 = 2  # controls[0] follows time_usec and flags
 
@@ -215,22 +223,20 @@ class ActuatorDecoder:
         try:
             if not isinstance(datagram, bytes):
                 datagram = bytes(datagram)
-            for item in self._deframer.split(datagram):
-                if isinstance(item, Rejected):
-                    out.append(item)
-                elif item.msgid != fp.HIL_ACTUATOR_CONTROLS.msgid or item.values is None:
+            frames, bad = self._deframer.split(datagram)
+            out.extend(bad)
+            for msgid, sysid, compid, _seq, values, _raw in frames:
+                if msgid != _ID_CONTROLS or values is None:
                     st.ignored += 1
                 else:
-                    out.append(self._actuators(item))
+                    out.append(self._actuators(values, sysid, compid))
         except Exception as exc:  # noqa: BLE001 - a decoder on a socket must not die
             st.internal_errors += 1
             out.append(Rejected(RejectReason.INTERNAL_ERROR, repr(exc)))
         return out
 
-    def _actuators(self, item: fp.RawFrame) -> ActuatorFrame | Rejected:
+    def _actuators(self, c: tuple[Any, ...], sysid: int, compid: int) -> ActuatorFrame | Rejected:
         st = self.stats
-        c = item.values
-        assert c is not None
         ail = c[_CH0 + protocol.CH_AILERON]
         ele = c[_CH0 + protocol.CH_ELEVATOR]
         rud = c[_CH0 + protocol.CH_RUDDER]
@@ -252,6 +258,6 @@ class ActuatorDecoder:
             aileron_rad=ail * fp.AILERON_LIMIT_RAD,
             rudder_rad=rud * fp.RUDDER_LIMIT_RAD,
             throttle=thr,
-            sysid=item.sysid,
-            compid=item.compid,
+            sysid=sysid,
+            compid=compid,
         )

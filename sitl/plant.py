@@ -9,16 +9,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
 import numba as nb
 import numpy as np
 
 from sitl.actuators import LEF_LAG_POLE_RPS, ActuatorLimits, lef_command_deg, surface_rate
 from sitl.aero.hifi import hifi_coefficients, load_hifi_tables
-from sitl.aero.lofi import lofi_coefficients, load_lofi_tables
+from sitl.aero.lofi import load_lofi_tables, lofi_coefficients
 from sitl.atmosphere import air_data
 from sitl.engine import load_engine_tables, power_rate, tgear, thrust_lbf
 from sitl.eom import euler_from_quat, rigid_body_derivatives
-from sitl.integrate import make_rk4
+from sitl.integrate import make_rk4_into
 from sitl.mass import Geometry, MassProperties
 from sitl.state import N_STATE
 from sitl.units import DEG_TO_RAD, FT_TO_M, G0_MPS2, LBF_TO_N, M_TO_FT, RAD_TO_DEG
@@ -133,14 +134,19 @@ def _loads(x, u, params):
 @nb.njit(cache=True)
 def plant_xdot(t, x, u, params):
     """d/dt of the plant state ``x`` (``sitl.state`` layout) under controls ``u`` [SI]."""
+    out = np.empty(N_STATE)
+    plant_xdot_into(t, x, u, params, out)
+    return out
+
+
+@nb.njit(cache=True)
+def plant_xdot_into(t, x, u, params, out):
+    """``plant_xdot`` writing into ``out`` (allocation-free, for the integrators)."""
     c = params
     (alpha, beta, vt, mach, qbar, ps, rho, temp, thrust, fx, fy, fz, ml, mm, mn,
      cx, cy, cz, cl, cm, cn, oor, alt_oor) = _loads(x, u, params)
-    out = np.empty(N_STATE)
-    force = np.array((fx, fy, fz))
-    moment = np.array((ml, mm, mn))
-    rigid_body_derivatives(x, force, moment, c[C_MASS], c[C_JX], c[C_JY], c[C_JZ], c[C_JXZ],
-                           c[C_HENG], c[C_G], out)
+    rigid_body_derivatives(x, fx, fy, fz, ml, mm, mn, c[C_MASS], c[C_JX], c[C_JY], c[C_JZ],
+                           c[C_JXZ], c[C_HENG], c[C_G], out)
     throttle = min(max(u[0], 0.0), 1.0)
     out[13] = power_rate(x[13], tgear(throttle))
     k = c[C_SURF_K]
@@ -150,7 +156,6 @@ def plant_xdot(t, x, u, params):
     lef_cmd = lef_command_deg(alpha, x[18], qbar / ps) * DEG_TO_RAD
     out[17] = surface_rate(lef_cmd, x[17], 0.0, c[C_LEF_MAX], c[C_LEF_RATE], c[C_LEF_K])
     out[18] = LEF_LAG_POLE_RPS * (alpha - x[18])
-    return out
 
 
 @nb.njit(cache=True)
@@ -198,7 +203,7 @@ def check_inputs(x: np.ndarray, u: np.ndarray) -> None:
         raise ValueError("attitude quaternion is degenerate (|q| < 0.5)")
 
 
-plant_rk4_step, plant_rk4_steps = make_rk4(plant_xdot)
+plant_rk4_steps = make_rk4_into(plant_xdot_into)
 
 
 @nb.njit(cache=True)

@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 from sitl.aero.hifi import hifi_coefficients, load_hifi_tables
-from sitl.aero.lofi import lofi_coefficients, load_lofi_tables
+from sitl.aero.lofi import load_lofi_tables, lofi_coefficients
 from sitl.atmosphere import adc_ft
 from sitl.engine import load_engine_tables, power_rate, tgear, thrust_lbf
 
@@ -63,8 +63,8 @@ def stevens_lewis_xdot(x, u, xcg: float) -> np.ndarray:
     t = thrust_lbf(engine, 0, pow_, alt, amach)
     tvt = 0.5 / vt
     cxt, cyt, czt, clt, cmt, cnt, _ = lofi_coefficients(
-        lofi, 0, alpha_r * SL_RTOD, beta_r * SL_RTOD, el, ail, rdr, SL_B * tvt * p, SL_CBAR * tvt * q,
-        SL_B * tvt * r)
+        lofi, 0, alpha_r * SL_RTOD, beta_r * SL_RTOD, el, ail, rdr, SL_B * tvt * p,
+        SL_CBAR * tvt * q, SL_B * tvt * r)
     cmt = cmt + czt * (SL_XCGR - xcg)
     cnt = cnt - cyt * (SL_XCGR - xcg) * SL_CBAR / SL_B
     cbta = math.cos(beta_r)

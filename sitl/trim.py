@@ -19,8 +19,18 @@ from sitl.actuators import lef_steady_state_rad
 from sitl.atmosphere import air_data
 from sitl.engine import tgear
 from sitl.eom import quat_from_euler
-from sitl.plant import (C_AIL_MAX, C_EL_MAX, C_LEF_MAX, C_RUD_MAX, Y_THRUST, Y_FY, PlantConfig,
-                        build_params, plant_outputs, plant_xdot)
+from sitl.plant import (
+    C_AIL_MAX,
+    C_EL_MAX,
+    C_LEF_MAX,
+    C_RUD_MAX,
+    Y_FY,
+    Y_THRUST,
+    PlantConfig,
+    build_params,
+    plant_outputs,
+    plant_xdot,
+)
 from sitl.state import N_STATE
 from sitl.units import DEG_TO_RAD, RAD_TO_DEG
 

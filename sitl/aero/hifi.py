@@ -67,7 +67,8 @@ def hifi_coefficients(blob, base, alpha_deg, beta_deg, el_deg, ail_deg, rud_deg,
                       p_hat, q_hat, r_hat):
     """Total body-axis coefficients about x_cg_ref = 0.35 c_bar.
 
-    ``blob[base:]`` holds the tables packed by ``load_hifi_tables``. Angles [deg]; ``p_hat = p b / 2V``, ``q_hat = q c_bar / 2V``, ``r_hat = r b / 2V`` [-].
+    ``blob[base:]`` holds the tables packed by ``load_hifi_tables``. Angles [deg];
+    ``p_hat = p b / 2V``, ``q_hat = q c_bar / 2V``, ``r_hat = r b / 2V`` [-].
     Returns (CX, CY, CZ, Cl, Cm, Cn, out_of_range).
     """
     ia, fa, oa = locate(blob, base, A_ALPHA1, alpha_deg, CLAMP)
