@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m sitl.demo
+	$(BIN)/python -m gcs_tools.demo --out out/demo
 
 test: $(STAMP)
 	$(BIN)/ruff check sitl autopilot gcs_tools tests benchmarks

@@ -1,16 +1,72 @@
-"""``f16-gcs``: command-line ground station (subcommands arrive with the GCS issues)."""
+"""``f16-gcs``: command-line ground station.
+
+Subcommands:
+- ``simulate SCENARIO.yaml --out DIR``: fly a scenario offline (plant and autopilot in one
+  process, through the MAVLink codec) and write ``timeseries.csv``, ``metrics.json`` and
+  figures.
+
+Each subcommand is a ``_add_<name>(subparsers)`` that registers its parser and sets
+``func``, a ``(args) -> int`` handler: adding one is a function and a line in ``_parser``.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+"""The run stopped (refused command, diverged flight)."""
+EXIT_BAD_INPUT = 2
+"""Bad scenario or arguments (argparse uses 2 as well)."""
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from gcs_tools.scenario import ScenarioError, load_scenario
+    from gcs_tools.simulate import SimulationError, simulate, write_outputs
+
+    try:
+        scenario = load_scenario(args.scenario)
+        result = simulate(scenario, progress=not args.no_progress)
+    except ScenarioError as e:
+        print(f"f16-gcs simulate: invalid scenario:\n{e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SimulationError as e:
+        print(f"f16-gcs simulate: {e}", file=sys.stderr)
+        if e.result is not None and e.result.rows >= 1:
+            out = write_outputs(e.result, args.out)
+            print(f"partial record ({e.result.rows} rows) written to {out}", file=sys.stderr)
+        return EXIT_FAILED
+    out = write_outputs(result, args.out)
+    print(f"{scenario.name}: {result.rows} steps ({scenario.duration_s:g} s) -> {out}")
+    return EXIT_OK
+
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="fly a scenario offline, write CSV, metrics, figures",
+                       description="Fly a scenario file offline: plant and autopilot in one "
+                       "process, every control step through the MAVLink encode/decode.")
+    p.add_argument("scenario", type=Path, help="scenario YAML file")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_simulate)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="f16-gcs", description="F-16 SITL ground station.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_simulate(sub)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="f16-gcs", description=__doc__)
-    parser.parse_args(argv)
-    parser.print_help()
-    return 0
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help()
+        return EXIT_OK
+    return int(args.func(args))
 
 
 if __name__ == "__main__":

@@ -296,8 +296,25 @@ def test_encode_actuator_controls_identical_to_pymavlink_send(
     controls[protocol.CH_THROTTLE] = thr
     mode = (mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
             | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)  # fmt: skip
-    mav.hil_actuator_controls_send(t, controls, mode, 0)
-    assert codec.encode_actuator_controls(t, ele, ail, rud, thr, seq) == sink.chunks[0]
+    mine = codec.encode_actuator_controls(t, ele, ail, rud, thr, seq)
+    try:
+        mav.hil_actuator_controls_send(t, controls, mode, 0)
+    except OverflowError:  # pymavlink refuses; the codec sends +-inf, the plant clamps
+        (ev,) = link.ActuatorDecoder().feed(mine)
+        assert isinstance(ev, link.ActuatorFrame)
+        return
+    assert mine == sink.chunks[0]
+
+
+def test_encode_actuator_controls_beyond_float32_is_inf_not_an_exception() -> None:
+    raw = codec.encode_actuator_controls(1, 1e39, -1e300, 0.0, 0.5, 0)
+    msgs = mavlink.MAVLink(None).parse_buffer(raw)
+    assert msgs is not None
+    c = msgs[0].controls
+    assert c[protocol.CH_ELEVATOR] == math.inf and c[protocol.CH_AILERON] == -math.inf
+    (ev,) = link.ActuatorDecoder().feed(raw)
+    assert isinstance(ev, link.ActuatorFrame)
+    assert ev.elevator_rad == pytest.approx(math.radians(25))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -321,12 +338,13 @@ def test_fast_decode_agrees_with_pymavlink(layout: fp.Layout, cls: Any) -> None:
         m = ref[0]
         expected = wire_values(cls, {n: getattr(m, n) for n in cls.fieldnames})
         stats = fp.LinkStats()
-        (item,) = fp.Deframer(stats).split(frame)
-        assert isinstance(item, fp.RawFrame)
-        assert (item.msgid, item.sysid, item.compid, item.seq) == (layout.msgid, 3, 4, seq)
-        assert item.values is not None
-        assert len(item.values) == len(expected)
-        assert all(_same(a, b) for a, b in zip(item.values, expected, strict=True))
+        (item,), bad = fp.Deframer(stats).split(frame)
+        assert bad == []
+        msgid, sysid, compid, got_seq, values, _ = item
+        assert (msgid, sysid, compid, got_seq) == (layout.msgid, 3, 4, seq)
+        assert values is not None
+        assert len(values) == len(expected)
+        assert all(_same(a, b) for a, b in zip(values, expected, strict=True))
 
     check()
 

@@ -57,6 +57,7 @@ DEFAULT_MODE = (
 """HIL_ACTUATOR_CONTROLS.mode: armed, hardware-in-the-loop, custom modes (= 161)."""
 
 _DEG_TO_RAD = math.pi / 180.0
+_F32_MAX = 3.4028234663852886e38  # largest finite float32
 _ZERO_CONTROLS = (0.0,) * 12  # channels 4..15 unused
 _GIMBAL_LOCK_COS2 = 1e-14  # cos(theta)^2 below which psi is ill-defined (|theta| ~ 90 deg)
 
@@ -64,7 +65,19 @@ _ID_SENSOR = fp.HIL_SENSOR.msgid
 _ID_ODOMETRY = fp.ODOMETRY.msgid
 _ID_AOA = fp.AOA_SSA.msgid
 _ID_ACT = fp.ACTUATOR_OUTPUT_STATUS.msgid
+_ID_CONTROLS = fp.HIL_ACTUATOR_CONTROLS.msgid
 _A0 = 2  # ACTUATOR_OUTPUT_STATUS wire tuple: time_usec, active, actuator[0..31]
+_A_END = _A0 + protocol.ACT_COUNT
+_I_ELEVATOR_RAD = _A0 + protocol.ACT_ELEVATOR_RAD
+_I_AILERON_RAD = _A0 + protocol.ACT_AILERON_RAD
+_I_RUDDER_RAD = _A0 + protocol.ACT_RUDDER_RAD
+_I_LEF_RAD = _A0 + protocol.ACT_LEF_RAD
+_I_THROTTLE = _A0 + protocol.ACT_THROTTLE
+_I_POWER_PCT = _A0 + protocol.ACT_POWER_PCT
+_I_THRUST_N = _A0 + protocol.ACT_THRUST_N
+_I_MACH = _A0 + protocol.ACT_MACH
+_I_QBAR_PA = _A0 + protocol.ACT_QBAR_PA
+_I_AERO_OUT_OF_RANGE = _A0 + protocol.ACT_AERO_OUT_OF_RANGE
 
 
 def encode_actuator_controls(
@@ -83,17 +96,26 @@ def encode_actuator_controls(
     """HIL_ACTUATOR_CONTROLS (one MAVLink 2 frame) answering the plant sample ``time_usec``.
 
     Surfaces are normalised by the ``protocol`` limits into ``protocol.CH_*``; throttle is the
-    lever 0..1. Nothing is clamped here: the plant clamps and counts.
+    lever 0..1. Nothing is clamped here: the plant clamps and counts. Byte-identical to
+    pymavlink wherever pymavlink packs; where it would raise (a finite value beyond the float32
+    range) the channel goes out as +-inf instead, so a wild law never crashes the autopilot.
     """
     controls = [0.0, 0.0, 0.0, 0.0]
     controls[protocol.CH_AILERON] = aileron_rad / fp.AILERON_LIMIT_RAD
     controls[protocol.CH_ELEVATOR] = elevator_rad / fp.ELEVATOR_LIMIT_RAD
     controls[protocol.CH_RUDDER] = rudder_rad / fp.RUDDER_LIMIT_RAD
     controls[protocol.CH_THROTTLE] = throttle
-    return fp.pack_frame(
-        fp.HIL_ACTUATOR_CONTROLS, seq, sysid, compid,
-        int(time_usec), flags, *controls, *_ZERO_CONTROLS, mode,
-    )  # fmt: skip
+    try:
+        return fp.pack_frame(
+            fp.HIL_ACTUATOR_CONTROLS, seq, sysid, compid,
+            int(time_usec), flags, *controls, *_ZERO_CONTROLS, mode,
+        )  # fmt: skip
+    except OverflowError:
+        controls = [math.copysign(math.inf, c) if abs(c) > _F32_MAX else c for c in controls]
+        return fp.pack_frame(
+            fp.HIL_ACTUATOR_CONTROLS, seq, sysid, compid,
+            int(time_usec), flags, *controls, *_ZERO_CONTROLS, mode,
+        )  # fmt: skip
 
 
 def nav_time_usec(nav: NavState) -> int:
@@ -179,17 +201,16 @@ class PlantFrameDecoder:
         try:
             if not isinstance(datagram, bytes):
                 datagram = bytes(datagram)
-            parts: dict[int, tuple[float, ...]] = {}
-            for item in self._deframer.split(datagram):
-                if isinstance(item, Rejected):
-                    out.append(item)
-                elif item.values is not None:
-                    if item.msgid == fp.HIL_ACTUATOR_CONTROLS.msgid or not self._from_plant(item):
-                        st.ignored += 1
-                    else:
-                        parts[item.msgid] = item.values
+            frames, bad = self._deframer.split(datagram)
+            out.extend(bad)
+            parts: dict[int, tuple[Any, ...]] = {}
+            for msgid, sysid, compid, _seq, values, raw in frames:
+                if values is None:
+                    out.append(self._other(msgid, sysid, compid, raw))
+                elif msgid == _ID_CONTROLS or not self._from_plant(sysid, compid):
+                    st.ignored += 1
                 else:
-                    out.append(self._other(item))
+                    parts[msgid] = values
             if parts:
                 out.append(self._nav(parts))
         except Exception as exc:  # noqa: BLE001 - a decoder on a socket must not die
@@ -197,20 +218,20 @@ class PlantFrameDecoder:
             out.append(Rejected(RejectReason.INTERNAL_ERROR, repr(exc)))
         return out
 
-    def _from_plant(self, item: fp.RawFrame) -> bool:
-        return (self._sysid is None or item.sysid == self._sysid) and (
-            self._compid is None or item.compid == self._compid
+    def _from_plant(self, sysid: int, compid: int) -> bool:
+        return (self._sysid is None or sysid == self._sysid) and (
+            self._compid is None or compid == self._compid
         )
 
-    def _other(self, item: fp.RawFrame) -> OtherMessage | Rejected:
+    def _other(self, msgid: int, sysid: int, compid: int, raw: bytes) -> OtherMessage | Rejected:
         try:
-            msg = self._mav.decode(bytearray(item.raw))
+            msg = self._mav.decode(bytearray(raw))
         except Exception as exc:  # noqa: BLE001 - pymavlink raises MAVError and others
             self.stats.decode_errors += 1
-            return Rejected(RejectReason.DECODE_ERROR, f"msgid {item.msgid}: {exc}")
-        return OtherMessage(msg, item.sysid, item.compid)
+            return Rejected(RejectReason.DECODE_ERROR, f"msgid {msgid}: {exc}")
+        return OtherMessage(msg, sysid, compid)
 
-    def _nav(self, parts: dict[int, tuple[float, ...]]) -> NavState | Rejected:
+    def _nav(self, parts: dict[int, tuple[Any, ...]]) -> NavState | Rejected:
         st = self.stats
         hs = parts.get(_ID_SENSOR)
         od = parts.get(_ID_ODOMETRY)
@@ -241,7 +262,7 @@ class PlantFrameDecoder:
             + (1.0 - s * (q1 * q1 + q2 * q2)) * w
         )
         a = act
-        if a[_A0 + protocol.ACT_AERO_OUT_OF_RANGE] != 0.0:
+        if a[_I_AERO_OUT_OF_RANGE] != 0.0:
             st.aero_out_of_range += 1
         nav = NavState(
             time_s=t / 1_000_000,
@@ -259,18 +280,18 @@ class PlantFrameDecoder:
             altitude_m=-od[3],
             climb_rate_mps=-v_down,
             specific_force_b_mps2=(hs[1], hs[2], hs[3]),
-            elevator_rad=a[_A0 + protocol.ACT_ELEVATOR_RAD],
-            aileron_rad=a[_A0 + protocol.ACT_AILERON_RAD],
-            rudder_rad=a[_A0 + protocol.ACT_RUDDER_RAD],
-            lef_rad=a[_A0 + protocol.ACT_LEF_RAD],
-            throttle=a[_A0 + protocol.ACT_THROTTLE],
-            power_pct=a[_A0 + protocol.ACT_POWER_PCT],
-            thrust_n=a[_A0 + protocol.ACT_THRUST_N],
-            mach=a[_A0 + protocol.ACT_MACH],
-            qbar_pa=a[_A0 + protocol.ACT_QBAR_PA],
+            elevator_rad=a[_I_ELEVATOR_RAD],
+            aileron_rad=a[_I_AILERON_RAD],
+            rudder_rad=a[_I_RUDDER_RAD],
+            lef_rad=a[_I_LEF_RAD],
+            throttle=a[_I_THROTTLE],
+            power_pct=a[_I_POWER_PCT],
+            thrust_n=a[_I_THRUST_N],
+            mach=a[_I_MACH],
+            qbar_pa=a[_I_QBAR_PA],
             static_pressure_pa=hs[10] * fp.PA_PER_HPA,
         )
-        check = sum(od[1:14]) + sum(hs[1:7]) + aoa[1] + aoa[2] + sum(a[_A0 : _A0 + 9]) + hs[10]
+        check = sum(od[1:14]) + sum(hs[1:7]) + hs[10] + aoa[1] + aoa[2] + sum(a[_A0:_A_END])
         if check - check != 0.0:  # NaN or inf somewhere: delivered, but counted
             st.nonfinite += 1
         st.delivered += 1

@@ -25,7 +25,7 @@ import math
 import struct
 from dataclasses import dataclass, fields
 from enum import StrEnum
-from typing import NamedTuple
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as _dialect
 
@@ -69,8 +69,8 @@ class Layout:
         return _STRUCTS[self.msgid]
 
 
-# Wire order, from the message definitions (common.xml / development.xml as generated into
-# pymavlink's ardupilotmega dialect). tests/test_link_codec.py checks each against the dialect.
+# Wire order, from the message definitions (common.xml; AOA_SSA from ardupilotmega.xml) as
+# generated into pymavlink's ardupilotmega dialect; tests/test_link_codec.py checks each one.
 HIL_SENSOR = Layout(107, "HIL_SENSOR", 108, "<QfffffffffffffIB")
 """time_usec, xacc, yacc, zacc [m/s^2], xgyro, ygyro, zgyro [rad/s], xmag, ymag, zmag [gauss],
 abs_pressure, diff_pressure [hPa], pressure_alt [m], temperature [degC], fields_updated,
@@ -120,23 +120,27 @@ ZERO_CELSIUS_K = 273.15
 _H9 = struct.Struct("<BBBBBBHB")  # the v2 header after the magic byte
 
 
-def pack_frame(layout: Layout, seq: int, sysid: int, compid: int, *values: float) -> bytes:
+def pack_frame(layout: Layout, seq: int, sysid: int, compid: int, *values: Any) -> bytes:
     """One MAVLink 2 frame (unsigned), byte-identical to pymavlink's ``pack()``.
 
-    ``values`` are the payload fields in wire order (``layout.fmt``). Trailing zero bytes of
-    the payload are stripped (at least one byte stays), as MAVLink 2 requires. Raises
-    ``struct.error`` / ``OverflowError`` exactly where pymavlink would (e.g. a finite value
-    beyond the float32 range, a negative unsigned integer).
+    ``values`` are the payload fields in wire order (``layout.fmt``). Raises ``struct.error``
+    / ``OverflowError`` exactly where pymavlink would (e.g. a finite value beyond the float32
+    range, a negative unsigned integer).
     """
-    payload = _STRUCTS[layout.msgid].pack(*values).rstrip(b"\x00") or b"\x00"
-    return _frame(layout, payload, seq, sysid, compid)
+    return frame(layout.msgid, _STRUCTS[layout.msgid].pack(*values), seq, sysid, compid)
 
 
-def _frame(layout: Layout, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
-    msgid = layout.msgid
+def frame(msgid: int, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
+    """Frame a payload of a fast-path message as MAVLink 2 (unsigned).
+
+    Trailing zero bytes are stripped here (at least one byte stays), as MAVLink 2 requires, so
+    ``payload`` may be the full payload or any prefix of it followed by zeros only -- a
+    caller may leave out trailing fields that are zero. ``seq`` is taken mod 256.
+    """
+    payload = payload.rstrip(b"\x00") or b"\x00"
     body = _H9.pack(len(payload), 0, 0, seq & 0xFF, sysid, compid, msgid & 0xFFFF, msgid >> 16)
     body += payload
-    crc = _mcrf4xx(body + _EXTRA_BYTE[msgid])
+    crc = _mcrf4xx(_EXTRA_BYTE[msgid], _mcrf4xx(body))
     return b"\xfd" + body + crc.to_bytes(2, "little")
 
 
@@ -211,17 +215,19 @@ class LinkStats:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-class RawFrame(NamedTuple):
-    """A frame with a good CRC, before message decoding (internal to the link layer)."""
+RawFrame = tuple[int, int, int, int, tuple[Any, ...] | None, bytes]
+"""A frame with a good CRC, before message decoding (internal to the link layer):
+``(msgid, sysid, compid, seq, values, raw)``. ``values``: the payload fields in wire order for
+the fast layouts (zero-padded as MAVLink 2 requires), None for any other message. ``raw``: the
+whole frame of any other message, for pymavlink's decoder (b"" for the fast ones). A plain
+tuple because a NamedTuple costs 0.3 us more per frame on the hot path."""
 
-    msgid: int
-    sysid: int
-    compid: int
-    seq: int
-    values: tuple[float, ...] | None
-    """Payload fields in wire order for the fast layouts; None for any other message."""
-    raw: bytes
-    """The whole frame (for pymavlink's decoder when ``values`` is None)."""
+_HDR_V2 = struct.Struct("<BBBBBBBHB")
+_HDR_V1 = struct.Struct("<BBBBBB")
+_FAST_DECODE: dict[int, tuple[bytes, struct.Struct, int]] = {
+    m.msgid: (bytes((m.crc_extra,)), _STRUCTS[m.msgid], _STRUCTS[m.msgid].size)
+    for m in FAST_LAYOUTS.values()
+}
 
 
 def _next_magic(data: bytes, start: int) -> int:
@@ -240,93 +246,89 @@ class Deframer:
     Datagram boundaries are frame boundaries: nothing is buffered from one datagram to the
     next. A frame start that fails (truncated, bad header, unknown id, bad CRC) is counted and
     the search resumes one byte later, so a valid frame after a corrupt one is still found.
-    Counts are therefore of *candidate* frame starts. Never raises on any input.
+    Counts are therefore of *candidate* frame starts. Signed frames are accepted without
+    checking the signature (as pymavlink does without a key). Never raises on ``bytes``.
     """
 
     def __init__(self, stats: LinkStats) -> None:
         self.stats = stats
 
-    def split(self, data: bytes) -> list[RawFrame | Rejected]:
+    def split(self, data: bytes) -> tuple[list[RawFrame], list[Rejected]]:
+        """(good frames, rejections) of one datagram, each in datagram order."""
         st = self.stats
-        out: list[RawFrame | Rejected] = []
+        frames: list[RawFrame] = []
+        bad: list[Rejected] = []
+        mv = memoryview(data)
         n = len(data)
         i = 0
-        fast = FAST_LAYOUTS
+        fast = _FAST_DECODE
         while i < n:
             c = data[i]
-            if c != MAGIC_V2 and c != MAGIC_V1:
+            if c == MAGIC_V2:
+                if n - i < HEADER_LEN_V2 + CRC_LEN:
+                    st.truncated += 1
+                    bad.append(Rejected(RejectReason.TRUNCATED, f"header at {i}"))
+                    i += 1
+                    continue
+                _, mlen, incompat, _, seq, sysid, compid, lo, hi = _HDR_V2.unpack_from(data, i)
+                if incompat & ~IFLAG_SIGNED:
+                    st.bad_header += 1
+                    bad.append(Rejected(RejectReason.BAD_HEADER, f"incompat 0x{incompat:02x}"))
+                    i += 1
+                    continue
+                msgid = lo | (hi << 16)
+                pstart = i + HEADER_LEN_V2
+                crc_at = pstart + mlen
+                end = crc_at + CRC_LEN + (SIGNATURE_LEN if incompat else 0)
+            elif c == MAGIC_V1:
+                if n - i < HEADER_LEN_V1 + CRC_LEN:
+                    st.truncated += 1
+                    bad.append(Rejected(RejectReason.TRUNCATED, f"header at {i}"))
+                    i += 1
+                    continue
+                _, mlen, seq, sysid, compid, msgid = _HDR_V1.unpack_from(data, i)
+                pstart = i + HEADER_LEN_V1
+                crc_at = pstart + mlen
+                end = crc_at + CRC_LEN
+            else:
                 j = _next_magic(data, i)
                 if j < 0:
                     j = n
                 st.garbage_bytes += j - i
-                out.append(Rejected(RejectReason.GARBAGE, f"{j - i} bytes at {i}"))
+                bad.append(Rejected(RejectReason.GARBAGE, f"{j - i} bytes at {i}"))
                 i = j
                 continue
-            if c == MAGIC_V2:
-                if n - i < HEADER_LEN_V2 + CRC_LEN:
-                    st.truncated += 1
-                    out.append(Rejected(RejectReason.TRUNCATED, f"header at {i}"))
-                    i += 1
-                    continue
-                mlen = data[i + 1]
-                incompat = data[i + 2]
-                if incompat & ~IFLAG_SIGNED:
-                    st.bad_header += 1
-                    out.append(Rejected(RejectReason.BAD_HEADER, f"incompat 0x{incompat:02x}"))
-                    i += 1
-                    continue
-                crc_at = i + HEADER_LEN_V2 + mlen
-                end = crc_at + CRC_LEN + (SIGNATURE_LEN if incompat & IFLAG_SIGNED else 0)
-                seq = data[i + 4]
-                sysid = data[i + 5]
-                compid = data[i + 6]
-                msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
-                pstart = i + HEADER_LEN_V2
-            else:
-                if n - i < HEADER_LEN_V1 + CRC_LEN:
-                    st.truncated += 1
-                    out.append(Rejected(RejectReason.TRUNCATED, f"header at {i}"))
-                    i += 1
-                    continue
-                mlen = data[i + 1]
-                crc_at = i + HEADER_LEN_V1 + mlen
-                end = crc_at + CRC_LEN
-                seq = data[i + 2]
-                sysid = data[i + 3]
-                compid = data[i + 4]
-                msgid = data[i + 5]
-                pstart = i + HEADER_LEN_V1
             if end > n:
                 st.truncated += 1
-                out.append(Rejected(RejectReason.TRUNCATED, f"msgid {msgid} at {i}"))
+                bad.append(Rejected(RejectReason.TRUNCATED, f"msgid {msgid} at {i}"))
                 i += 1
                 continue
-            layout = fast.get(msgid)
-            if layout is not None:
-                extra = layout.crc_extra
+            spec = fast.get(msgid)
+            if spec is not None:
+                extra = spec[0]
             else:
                 cls = _dialect.mavlink_map.get(msgid)
                 if cls is None:
                     st.unknown_msgid += 1
-                    out.append(Rejected(RejectReason.UNKNOWN_MSGID, f"msgid {msgid} at {i}"))
+                    bad.append(Rejected(RejectReason.UNKNOWN_MSGID, f"msgid {msgid} at {i}"))
                     i += 1
                     continue
-                extra = cls.crc_extra
-            crc = _mcrf4xx(data[i + 1 : crc_at] + bytes((extra,)))
+                extra = bytes((cls.crc_extra,))
+            crc = _mcrf4xx(extra, _mcrf4xx(mv[i + 1 : crc_at]))
             if crc != data[crc_at] | (data[crc_at + 1] << 8):
                 st.bad_crc += 1
-                out.append(Rejected(RejectReason.BAD_CRC, f"msgid {msgid} at {i}"))
+                bad.append(Rejected(RejectReason.BAD_CRC, f"msgid {msgid} at {i}"))
                 i += 1
                 continue
             st.frames += 1
-            if layout is not None:
-                s = _STRUCTS[msgid]
-                payload = data[pstart:crc_at]
-                if mlen < s.size:
-                    payload += _PAD[: s.size - mlen]
-                values = s.unpack_from(payload)
-                out.append(RawFrame(msgid, sysid, compid, seq, values, data[i:end]))
+            if spec is not None:
+                s, size = spec[1], spec[2]
+                if mlen >= size:
+                    values = s.unpack_from(data, pstart)
+                else:
+                    values = s.unpack(data[pstart:crc_at] + _PAD[: size - mlen])
+                frames.append((msgid, sysid, compid, seq, values, b""))
             else:
-                out.append(RawFrame(msgid, sysid, compid, seq, None, data[i:end]))
+                frames.append((msgid, sysid, compid, seq, None, data[i:end]))
             i = end
-        return out
+        return frames, bad

@@ -1,0 +1,349 @@
+"""THE command handler: the one path by which ground-station input changes autopilot state.
+
+Commands are typed dataclasses in boundary units (degrees where a human types them, as on
+the wire); :func:`handle` validates them, converts to SI and applies them to the core. It
+never raises: anything it cannot use is answered with a result and a reason.
+
+Results (values = MAV_RESULT, so the MAVLink layer can forward them unchanged):
+- ``ACCEPTED``: applied.
+- ``DENIED``: the value itself is unusable (NaN, inf, non-number, outside the envelope or the
+  parameter range, unknown parameter name, unknown mode number).
+- ``TEMPORARILY_REJECTED``: a valid command the present state does not allow: a target that
+  belongs to another mode (the mode is never switched implicitly: select the mode first,
+  it takes its references from the state, then send targets), a mode change whose guard fails
+  (e.g. alpha outside the on-board model), or any target before the core has seen a state.
+- ``UNSUPPORTED``: a command these laws do not implement (MISSION mode, unknown types).
+
+Mode/target table (anything else is TEMPORARILY_REJECTED):
+
+================== ========== ======================== ===============================
+command            ATTITUDE   PILOT                    AUTOPILOT
+================== ========== ======================== ===============================
+SetAttitudeTarget  all fields roll only (alpha/beta    roll only (switches to roll hold,
+                              None)                    limited to the bank limit)
+SetLoadFactor      --         n_z (+ roll)             --
+SetAltitude        --         --                       altitude (+ climb rate)
+SetHeading         --         --                       heading (switches to heading hold)
+SetAirspeed        yes        yes                      yes
+SetParam           yes        yes                      yes (also before reset)
+================== ========== ======================== ===============================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from enum import IntEnum
+from typing import Any
+
+from autopilot.control.params import PARAM_TABLE, ControlParams
+from autopilot.core import AutopilotCore
+from autopilot.modes import (
+    ACTIVE_MODES,
+    LateralMode,
+    guard,
+    transition_allowed,
+)
+from autopilot.protocol import CustomMode
+
+_D = math.pi / 180.0
+
+
+class Result(IntEnum):
+    """Outcome of a command (numerically equal to MAVLink MAV_RESULT)."""
+
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    UNSUPPORTED = 3
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    """The answer to one command."""
+
+    accepted: bool
+    """True only for ACCEPTED."""
+    result: Result
+    """Outcome."""
+    reason: str
+    """Human-readable explanation (empty when accepted without remark)."""
+
+
+@dataclass(frozen=True)
+class SetMode:
+    """Select a custom mode (``protocol.CustomMode`` number)."""
+
+    mode: int
+    """Custom mode number."""
+
+
+@dataclass(frozen=True)
+class SetAttitudeTarget:
+    """Alpha / beta / roll targets; ``None`` keeps the present target."""
+
+    alpha_deg: float | None = None
+    """Angle-of-attack target [deg] (ATTITUDE)."""
+    beta_deg: float | None = None
+    """Sideslip target [deg] (ATTITUDE)."""
+    roll_deg: float | None = None
+    """Roll-angle target [deg]."""
+
+
+@dataclass(frozen=True)
+class SetLoadFactor:
+    """PILOT mode: load factor and optionally roll angle."""
+
+    nz_g: float
+    """Load-factor target [g]."""
+    roll_deg: float | None = None
+    """Roll-angle target [deg]; ``None`` keeps the present one."""
+
+
+@dataclass(frozen=True)
+class SetAltitude:
+    """AUTOPILOT mode: altitude target, reached at a climb/descent rate."""
+
+    altitude_m: float
+    """Altitude target above MSL [m]."""
+    climb_rate_mps: float | None = None
+    """Rate magnitude to climb or descend at [m/s] (sign ignored); ``None``: the default."""
+
+
+@dataclass(frozen=True)
+class SetAirspeed:
+    """Airspeed target of the autothrottle (every mode)."""
+
+    airspeed_mps: float
+    """True airspeed target [m/s]."""
+
+
+@dataclass(frozen=True)
+class SetHeading:
+    """AUTOPILOT mode: heading hold."""
+
+    heading_deg: float
+    """Heading target [deg] (any value, wrapped)."""
+
+
+@dataclass(frozen=True)
+class SetParam:
+    """Set one parameter by its MAVLink name (``control.params.PARAM_TABLE``)."""
+
+    name: str
+    """Parameter name (<= 16 characters)."""
+    value: float
+    """New value, in the field's unit."""
+
+
+Command = SetMode | SetAttitudeTarget | SetLoadFactor | SetAltitude | SetAirspeed | SetHeading \
+    | SetParam
+
+
+def _ok(reason: str = "") -> CommandResult:
+    return CommandResult(True, Result.ACCEPTED, reason)
+
+
+def _deny(reason: str) -> CommandResult:
+    return CommandResult(False, Result.DENIED, reason)
+
+
+def _later(reason: str) -> CommandResult:
+    return CommandResult(False, Result.TEMPORARILY_REJECTED, reason)
+
+
+def _unsupported(reason: str) -> CommandResult:
+    return CommandResult(False, Result.UNSUPPORTED, reason)
+
+
+class _Invalid(Exception):
+    """A field value that cannot be used (becomes DENIED)."""
+
+
+def _number(name: str, value: Any, optional: bool = False) -> float | None:
+    """A finite float from ``value`` or ``_Invalid`` naming the field."""
+    if value is None:
+        if optional:
+            return None
+        raise _Invalid(f"{name}: a value is required")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            import numpy as np  # numpy scalars are fine
+
+            if isinstance(value, np.generic) and np.issubdtype(type(value), np.number):
+                value = value.item()
+            else:
+                raise TypeError
+        except TypeError:
+            raise _Invalid(f"{name}: not a number ({type(value).__name__})") from None
+    if isinstance(value, complex):
+        raise _Invalid(f"{name}: not a real number")
+    try:
+        v = float(value)
+    except (OverflowError, ValueError, TypeError):
+        raise _Invalid(f"{name}: not representable as a float") from None
+    if not math.isfinite(v):
+        raise _Invalid(f"{name}: must be finite, got {v}")
+    return v
+
+
+def _within(name: str, v: float, lo: float, hi: float, unit: str) -> None:
+    if not lo <= v <= hi:
+        raise _Invalid(f"{name}: {v:g} outside the envelope [{lo:g}, {hi:g}] {unit}")
+
+
+def handle(core: AutopilotCore, command: object) -> CommandResult:
+    """Validate and apply ``command`` to ``core``; never raises."""
+    try:
+        return _dispatch(core, command)
+    except _Invalid as e:
+        return _deny(str(e))
+    except Exception as e:  # noqa: BLE001 - the handler must answer every input
+        return _deny(f"command could not be applied: {type(e).__name__}: {e}")
+
+
+def _dispatch(core: AutopilotCore, command: object) -> CommandResult:
+    if isinstance(command, SetParam):
+        return _set_param(core, command)
+    if isinstance(command, SetMode):
+        return _set_mode(core, command)
+    if not isinstance(command, (SetAttitudeTarget, SetLoadFactor, SetAltitude, SetAirspeed,
+                                SetHeading)):
+        return _unsupported(f"unknown command type {type(command).__name__}")
+    p = core.params
+    mode = core.mode
+    # validate values first (garbage is DENIED whatever the mode), then the mode
+    if isinstance(command, SetAttitudeTarget):
+        alpha = _number("alpha_deg", command.alpha_deg, optional=True)
+        beta = _number("beta_deg", command.beta_deg, optional=True)
+        roll = _number("roll_deg", command.roll_deg, optional=True)
+        if alpha is None and beta is None and roll is None:
+            return _deny("no target given (alpha_deg, beta_deg and roll_deg are all None)")
+        if alpha is not None:
+            _within("alpha_deg", alpha, p.alpha_min_rad / _D, p.alpha_max_rad / _D, "deg")
+        if beta is not None:
+            _within("beta_deg", beta, -p.beta_max_rad / _D, p.beta_max_rad / _D, "deg")
+        if roll is not None:
+            lim = p.bank_max_rad if mode == CustomMode.AUTOPILOT else p.roll_max_rad
+            _within("roll_deg", roll, -lim / _D, lim / _D, "deg")
+        if not core.is_reset:
+            return _later("no navigation state received yet")
+        if mode != CustomMode.ATTITUDE and (alpha is not None or beta is not None):
+            return _later(f"alpha/beta targets need ATTITUDE mode (now {mode.name})")
+        t = core.targets
+        t = replace(t, alpha_rad=t.alpha_rad if alpha is None else alpha * _D,
+                    beta_rad=t.beta_rad if beta is None else beta * _D,
+                    roll_rad=t.roll_rad if roll is None else roll * _D)
+        if mode == CustomMode.AUTOPILOT:
+            t = replace(t, lateral=LateralMode.ROLL_HOLD)
+        core._set_targets(t)
+        return _ok()
+    if isinstance(command, SetLoadFactor):
+        nz = _number("nz_g", command.nz_g)
+        roll = _number("roll_deg", command.roll_deg, optional=True)
+        assert nz is not None
+        _within("nz_g", nz, p.nz_min_g, p.nz_max_g, "g")
+        if roll is not None:
+            _within("roll_deg", roll, -p.roll_max_rad / _D, p.roll_max_rad / _D, "deg")
+        if not core.is_reset:
+            return _later("no navigation state received yet")
+        if mode != CustomMode.PILOT:
+            return _later(f"load-factor targets need PILOT mode (now {mode.name})")
+        t = core.targets
+        core._set_targets(replace(t, nz_g=nz,
+                                  roll_rad=t.roll_rad if roll is None else roll * _D))
+        return _ok()
+    if isinstance(command, SetAltitude):
+        alt = _number("altitude_m", command.altitude_m)
+        rate = _number("climb_rate_mps", command.climb_rate_mps, optional=True)
+        assert alt is not None
+        _within("altitude_m", alt, p.altitude_min_m, p.altitude_max_m, "m")
+        if rate is not None:
+            rate = abs(rate)
+            if rate == 0.0:
+                return _deny("climb_rate_mps: must be non-zero")
+            _within("climb_rate_mps", rate, 0.0, p.climb_rate_max_mps, "m/s")
+        if not core.is_reset:
+            return _later("no navigation state received yet")
+        if mode != CustomMode.AUTOPILOT:
+            return _later(f"altitude targets need AUTOPILOT mode (now {mode.name})")
+        core._set_targets(replace(core.targets, altitude_m=alt,
+                                  climb_rate_mps=(p.climb_rate_default_mps if rate is None
+                                                  else rate)))
+        return _ok()
+    if isinstance(command, SetHeading):
+        hdg = _number("heading_deg", command.heading_deg)
+        assert hdg is not None
+        if abs(hdg) > 1e6:
+            return _deny("heading_deg: implausibly large")
+        if not core.is_reset:
+            return _later("no navigation state received yet")
+        if mode != CustomMode.AUTOPILOT:
+            return _later(f"heading targets need AUTOPILOT mode (now {mode.name})")
+        wrapped = math.remainder(hdg * _D, 2.0 * math.pi)
+        core._set_targets(replace(core.targets, heading_rad=wrapped,
+                                  lateral=LateralMode.HEADING_HOLD))
+        return _ok()
+    # SetAirspeed
+    assert isinstance(command, SetAirspeed)
+    v = _number("airspeed_mps", command.airspeed_mps)
+    assert v is not None
+    _within("airspeed_mps", v, p.airspeed_min_mps, p.airspeed_max_mps, "m/s")
+    if not core.is_reset:
+        return _later("no navigation state received yet")
+    core._set_targets(replace(core.targets, airspeed_mps=v))
+    return _ok()
+
+
+def _set_mode(core: AutopilotCore, command: SetMode) -> CommandResult:
+    raw = command.mode
+    if isinstance(raw, bool):
+        return _deny("mode: not a mode number")
+    n = _number("mode", raw)
+    assert n is not None
+    if n != int(n):
+        return _deny(f"mode: {n:g} is not an integer")
+    try:
+        target = CustomMode(int(n))
+    except ValueError:
+        return _deny(f"mode: {int(n)} is not a custom mode of this autopilot")
+    if target not in ACTIVE_MODES:
+        return _unsupported(f"{target.name} mode is not supported by these laws")
+    if not core.is_reset or core.last_nav is None:
+        return _later("no navigation state received yet")
+    current = core.mode
+    if target == current:
+        return _ok(f"already in {current.name}")
+    if not transition_allowed(current, target):
+        return _later(f"{current.name} -> {target.name} is not an allowed transition")
+    why = guard(target, core.last_nav, core.params)
+    if why is not None:
+        return _later(f"cannot engage {target.name}: {why}")
+    core._enter_mode(target)
+    return _ok()
+
+
+def _set_param(core: AutopilotCore, command: SetParam) -> CommandResult:
+    name = command.name
+    if not isinstance(name, str):
+        return _deny("name: not a string")
+    key = name.strip().upper()
+    spec = PARAM_TABLE.get(key)
+    if spec is None:
+        return _deny(f"unknown parameter {name[:32]!r}")
+    v = _number(key, command.value)
+    assert v is not None
+    _within(key, v, spec.min_value, spec.max_value, spec.unit)
+    ftype = {f.name: f.type for f in fields(ControlParams)}[spec.field]
+    if ftype in (int, "int"):
+        if v != int(v):
+            return _deny(f"{key}: must be an integer")
+        value: Any = int(v)
+    else:
+        value = v
+    try:
+        new = replace(core.params, **{spec.field: value}).validate()
+    except ValueError as e:
+        return _deny(f"{key}: {e}")
+    core._set_params(new)
+    return _ok()

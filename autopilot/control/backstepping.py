@@ -1,0 +1,253 @@
+"""Three-axis alpha/beta/phi backstepping on the on-board Morelli model (Eqs. 1-17, ERRATA).
+
+States ``x1 = [alpha, beta, phi]``, ``x2 = [p, q, r]``, ``x3 = theta``; controls
+``u = [de, da, dr]``. The design model (Eq. 4 with Assumption 5) is
+
+    x1_dot = f1(x1, x3) + G1(x1, x3) x2,       G1 = g1 + g1a            (Eq. 1, 10)
+    x2_dot = F2(x1, x2; u0) + g2(x1; u0) (u - u0)                        (Eq. 2)
+
+with airspeed, air density, thrust and the force-coefficient biases frozen (Assumption 2).
+``u0`` is the *measured* surface position: the forces in ``f1`` are evaluated there (that is
+how ``h1 u`` is dropped without losing the trim elevator's lift), and because the Morelli
+``Cm`` is nonlinear in ``de`` the moments are linearised there: ``g2`` holds the analytic
+surface derivatives of the polynomials and ``F2`` the full model moment at ``u0`` (inertia
+coupling, engine gyroscopic term, rate damping ``f2a x2``). The law is
+
+    x2d = G1^-1 (-K1 z1 - K_I chi - f1 + x1d_dot)                        (Eq. 14 corrected)
+    u   = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 + x2d_dot)                    (Eq. 17 corrected)
+
+and gives ``V2_dot = -z1'K1z1 - z2'K2z2`` for ``V2 = |z1|^2/2 + K_I|chi|^2/2 + |z2|^2/2``
+(``chi_dot = z1``; the cross terms ``-K_I z1'chi`` and ``+K_I chi'z1`` cancel).
+
+``x2d_dot``: a central difference of the ``x2d`` function along the model flow,
+``[x2d(s + h s_dot) - x2d(s - h s_dot)] / 2h`` with ``s = (x1, theta, chi, x1d, x1d_dot)`` and
+``s_dot = (f1 + G1 x2, q cos(phi) - r sin(phi), chi_dot, x1d_dot, x1d_ddot)``, frozen as in
+Assumption 2 (the ERRATA prototype's choice). It is the exact directional derivative
+``dx2d/dx1 x1_dot + dx2d/dx3 x3_dot + G1^-1 (K1 x1d_dot + x1d_ddot - K_I chi_dot)`` up to
+O(h^2), costs two evaluations of ``x2d``, and needs no hand-derived Jacobian of the
+polynomials.
+
+Actuator limits (pseudo-control hedging, ERRATA): the prefilter states are integrated with
+``x1d_ddot - H G1 g2 (u_cmd - u_meas)`` while the feed-forward uses the unhedged
+acceleration. Along the real plant that subtracts exactly the deficit ``g2 (u_cmd - u_meas)``
+from ``z2_dot``: the law's ``x2d_dot`` exceeds the hedged reference's by ``G1^-1 hedge =
+g2 (u_cmd - u_meas)``, which cancels the pseudo-control the actuators did not deliver, so the
+errors relative to the hedged reference keep the designed ``V2_dot`` (for H = I) and the
+reference slows down instead of the loop winding into the rate limits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from autopilot.control.lyapunov import lyapunov_design_rates, lyapunov_values
+from autopilot.onboard_model import (
+    AC_B,
+    AC_C1,
+    AC_CBAR,
+    AC_G,
+    AC_HENG,
+    AC_MASS,
+    AC_S,
+    AC_XCG,
+    AC_XCG_REF,
+    morelli_control_derivatives,
+    morelli_core,
+    morelli_rate_derivatives,
+)
+
+
+@njit(cache=True)
+def solve3(a, y):
+    """Solve the 3x3 system ``a x = y`` by cofactors (zeros if singular)."""
+    a00, a01, a02 = a[0, 0], a[0, 1], a[0, 2]
+    a10, a11, a12 = a[1, 0], a[1, 1], a[1, 2]
+    a20, a21, a22 = a[2, 0], a[2, 1], a[2, 2]
+    c00 = a11 * a22 - a12 * a21
+    c01 = a12 * a20 - a10 * a22
+    c02 = a10 * a21 - a11 * a20
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    x = np.zeros(3)
+    if abs(det) < 1e-14:
+        return x
+    inv = 1.0 / det
+    x[0] = (c00 * y[0] + (a02 * a21 - a01 * a22) * y[1] + (a01 * a12 - a02 * a11) * y[2]) * inv
+    x[1] = (c01 * y[0] + (a00 * a22 - a02 * a20) * y[1] + (a02 * a10 - a00 * a12) * y[2]) * inv
+    x[2] = (c02 * y[0] + (a01 * a20 - a00 * a21) * y[1] + (a00 * a11 - a01 * a10) * y[2]) * inv
+    return x
+
+
+@njit(cache=True)
+def design_x1(c, ac, alpha, beta, phi, theta, airspeed, rho, thrust, u0, bias):
+    """``f1`` (3,) and ``G1 = g1 + g1a`` (3, 3) of Eq. (1) with the ERRATA sign fix.
+
+    Forces at zero rates with the surfaces at ``u0`` plus the coefficient ``bias``
+    (CX, CY, CZ); ``thrust`` [N] along body x; ``rho`` [kg/m^3].
+    """
+    m = ac[AC_MASS]
+    s = ac[AC_S]
+    b = ac[AC_B]
+    cbar = ac[AC_CBAR]
+    g = ac[AC_G]
+    v = max(airspeed, 1.0)
+    qs = 0.5 * rho * v * v * s
+    cx, cy, cz, _, _, _ = morelli_core(c, alpha, beta, 0.0, 0.0, 0.0, u0[0], u0[1], u0[2], v,
+                                       ac[AC_XCG], b, cbar, ac[AC_XCG_REF])
+    fx = qs * (cx + bias[0]) + thrust
+    fy = qs * (cy + bias[1])
+    fz = qs * (cz + bias[2])
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    sb, cb = math.sin(beta), math.cos(beta)
+    sp, cp = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    tb = sb / cb
+    tt = st / ct
+    f1 = np.zeros(3)
+    # alpha row: (-sin a X + cos a Z)/(m V cos b) + gravity (exact S&L wind-axis form)
+    f1[0] = (-sa * fx + ca * fz) / (m * v * cb) + g / (v * cb) * (ca * cp * ct + sa * st)
+    # beta row: the Z term is -sin a sin b Z (ERRATA: the paper prints +)
+    f1[1] = ((-ca * sb * fx + cb * fy - sa * sb * fz) / (m * v)
+             + g / v * (ca * sb * st + cb * sp * ct - sa * sb * cp * ct))
+    cxq, cyp, cyr, czq = morelli_rate_derivatives(c, alpha)
+    k = rho * s / (4.0 * m)  # qbar S (c/2V) / (m V) = rho S c / (4 m)
+    g1 = np.zeros((3, 3))
+    g1[0, 0] = -ca * tb
+    g1[0, 1] = 1.0 + k * cbar * (-sa * cxq + ca * czq) / cb
+    g1[0, 2] = -sa * tb
+    g1[1, 0] = sa + k * b * cb * cyp
+    g1[1, 1] = k * cbar * (-ca * sb * cxq - sa * sb * czq)
+    g1[1, 2] = -ca + k * b * cb * cyr
+    g1[2, 0] = 1.0
+    g1[2, 1] = sp * tt
+    g1[2, 2] = cp * tt
+    return f1, g1
+
+
+@njit(cache=True)
+def design_x2(c, ac, alpha, beta, p, q, r, airspeed, rho, u0):
+    """``F2`` (3,): model body-rate derivative at the surfaces ``u0``; ``g2`` (3, 3): its
+    derivative with respect to ``u = [de, da, dr]`` (Eq. 2 with the ERRATA fixes: pitch row
+    ``c5 p r - c6 (p^2 - r^2)``, damping via the polynomials' own rate terms)."""
+    s = ac[AC_S]
+    b = ac[AC_B]
+    cbar = ac[AC_CBAR]
+    xcg = ac[AC_XCG]
+    xcgr = ac[AC_XCG_REF]
+    c1, c2, c3, c4, c5 = ac[AC_C1], ac[AC_C1 + 1], ac[AC_C1 + 2], ac[AC_C1 + 3], ac[AC_C1 + 4]
+    c6, c7, c8, c9 = ac[AC_C1 + 5], ac[AC_C1 + 6], ac[AC_C1 + 7], ac[AC_C1 + 8]
+    he = ac[AC_HENG]
+    v = max(airspeed, 1.0)
+    qs = 0.5 * rho * v * v * s
+    _, _, _, cl, cm, cn = morelli_core(c, alpha, beta, p, q, r, u0[0], u0[1], u0[2], v, xcg, b,
+                                       cbar, xcgr)
+    roll = qs * b * cl
+    pitch = qs * cbar * cm
+    yaw = qs * b * cn
+    f2 = np.zeros(3)
+    # S&L moment equations (the paper's I1..I9 are c1..c9)
+    f2[0] = (c1 * r + c2 * p + c4 * he) * q + c3 * roll + c4 * yaw
+    f2[1] = (c5 * p - c7 * he) * r - c6 * (p * p - r * r) + c7 * pitch
+    f2[2] = (c8 * p - c2 * r + c9 * he) * q + c4 * roll + c9 * yaw
+    (_, _, dcm_de, _, _, dcl_da, dcl_dr, dcn_da,
+     dcn_dr) = morelli_control_derivatives(c, alpha, beta, u0[0], xcg, b, cbar, xcgr)
+    g2 = np.zeros((3, 3))
+    g2[0, 1] = qs * b * (c3 * dcl_da + c4 * dcn_da)
+    g2[0, 2] = qs * b * (c3 * dcl_dr + c4 * dcn_dr)
+    g2[1, 0] = qs * cbar * c7 * dcm_de
+    g2[2, 1] = qs * b * (c4 * dcl_da + c9 * dcn_da)
+    g2[2, 2] = qs * b * (c4 * dcl_dr + c9 * dcn_dr)
+    return f2, g2
+
+
+@njit(cache=True)
+def x2d_function(c, ac, x1, theta, chi, x1d, x1d_dot, k1, ki, airspeed, rho, thrust, u0, bias):
+    """Virtual control ``x2d = G1^-1 (-K1 z1 - K_I chi - f1 + x1d_dot)`` (Eq. 14 corrected)."""
+    f1, g1 = design_x1(c, ac, x1[0], x1[1], x1[2], theta, airspeed, rho, thrust, u0, bias)
+    rhs = np.empty(3)
+    for i in range(3):
+        rhs[i] = -k1 * (x1[i] - x1d[i]) - ki[i] * chi[i] - f1[i] + x1d_dot[i]
+    return solve3(g1, rhs)
+
+
+@njit(cache=True)
+def backstepping_law(c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot, x1d_ddot, k1, k2, ki,
+                     airspeed, rho, thrust, u0, bias, fd_step):
+    """The control law (Eq. 17 corrected) on the frozen design model.
+
+    Arguments: ``x1 = [alpha, beta, phi]`` [rad], ``x2 = [p, q, r]`` [rad/s], ``theta`` [rad],
+    integrators ``chi`` [rad s] and ``chi_gate`` (1 where the axis integrates, 0 frozen),
+    references ``x1d``, ``x1d_dot``, ``x1d_ddot``; gains ``k1``, ``k2`` [1/s], ``ki`` (3,)
+    [1/s^2]; frozen airspeed [m/s], density [kg/m^3], thrust [N], surfaces ``u0`` [rad],
+    force-coefficient ``bias`` (3,); ``fd_step`` [s] of the central difference.
+
+    Returns ``(u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot)`` with the
+    designed Lyapunov rates.
+    """
+    f1, g1 = design_x1(c, ac, x1[0], x1[1], x1[2], theta, airspeed, rho, thrust, u0, bias)
+    x1_dot = np.empty(3)
+    z1 = np.empty(3)
+    chi_dot = np.empty(3)
+    for i in range(3):
+        x1_dot[i] = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
+        z1[i] = x1[i] - x1d[i]
+        chi_dot[i] = chi_gate[i] * z1[i]
+    rhs = np.empty(3)
+    for i in range(3):
+        rhs[i] = -k1 * z1[i] - ki[i] * chi[i] - f1[i] + x1d_dot[i]
+    x2d = solve3(g1, rhs)
+    theta_dot = x2[1] * math.cos(x1[2]) - x2[2] * math.sin(x1[2])
+
+    # x2d_dot: central difference of x2d along the model flow (V, rho, T, u0, bias frozen)
+    h = fd_step
+    xp = np.empty(3)
+    xm = np.empty(3)
+    cp = np.empty(3)
+    cm = np.empty(3)
+    rp = np.empty(3)
+    rm = np.empty(3)
+    dp = np.empty(3)
+    dm = np.empty(3)
+    for i in range(3):
+        xp[i] = x1[i] + h * x1_dot[i]
+        xm[i] = x1[i] - h * x1_dot[i]
+        cp[i] = chi[i] + h * chi_dot[i]
+        cm[i] = chi[i] - h * chi_dot[i]
+        rp[i] = x1d[i] + h * x1d_dot[i]
+        rm[i] = x1d[i] - h * x1d_dot[i]
+        dp[i] = x1d_dot[i] + h * x1d_ddot[i]
+        dm[i] = x1d_dot[i] - h * x1d_ddot[i]
+    x2d_p = x2d_function(c, ac, xp, theta + h * theta_dot, cp, rp, dp, k1, ki, airspeed, rho,
+                         thrust, u0, bias)
+    x2d_m = x2d_function(c, ac, xm, theta - h * theta_dot, cm, rm, dm, k1, ki, airspeed, rho,
+                         thrust, u0, bias)
+    x2d_dot = (x2d_p - x2d_m) / (2.0 * h)
+
+    z2 = x2 - x2d
+    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
+    nu = np.empty(3)
+    for i in range(3):
+        g1tz1 = g1[0, i] * z1[0] + g1[1, i] * z1[1] + g1[2, i] * z1[2]
+        nu[i] = -k2 * z2[i] - g1tz1 - f2[i] + x2d_dot[i]
+    u = u0 + solve3(g2, nu)
+    v1, v2 = lyapunov_values(z1, z2, chi, ki)
+    v1_dot, v2_dot = lyapunov_design_rates(z1, z2, g1, k1, k2)
+    return u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot
+
+
+@njit(cache=True)
+def design_model_rates(c, ac, x1, x2, theta, u, airspeed, rho, thrust, u0, bias):
+    """Right-hand side of the design model: (x1_dot, x2_dot, theta_dot) with the controls
+    ``u`` applied through ``g2`` about ``u0`` (used by tests and diagnostics)."""
+    f1, g1 = design_x1(c, ac, x1[0], x1[1], x1[2], theta, airspeed, rho, thrust, u0, bias)
+    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
+    x1_dot = np.empty(3)
+    x2_dot = np.empty(3)
+    for i in range(3):
+        x1_dot[i] = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
+        x2_dot[i] = f2[i] + (g2[i, 0] * (u[0] - u0[0]) + g2[i, 1] * (u[1] - u0[1])
+                             + g2[i, 2] * (u[2] - u0[2]))
+    theta_dot = x2[1] * math.cos(x1[2]) - x2[2] * math.sin(x1[2])
+    return x1_dot, x2_dot, theta_dot

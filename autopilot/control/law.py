@@ -1,0 +1,419 @@
+"""One control step of the whole autopilot, composed in a single compiled kernel.
+
+Pure: ``control_step(P, c, ac, eng, mem, nav, tgt, dt) -> (mem_next, out)``. Every dynamic
+element of the controller (prefilters, integrators, bias estimates, low-passes, the last
+command for hedging) lives in the flat ``mem`` vector; the caller keeps it between steps.
+The flat layouts below are used only at this boundary (``autopilot.core`` names them).
+
+Order inside a step (all at the nav time t_k, then advanced to t_k + dt):
+ 1. low-passed q and elevator for the n_z inversion; force-coefficient biases
+    ``b = lowpass(C_measured - C_model)`` with C_measured from the accelerometer;
+ 2. airspeed prefilter (hedged against throttle saturation) and throttle law (Eq. 30);
+ 3. outer longitudinal loop of the mode -> alpha command (ATTITUDE: the target; PILOT:
+    prefiltered n_z -> C_Z inversion; AUTOPILOT: altitude -> flight path -> n_z ->
+    inversion), lateral commands (roll target or heading hold, beta 0 outside ATTITUDE);
+ 4. hedge ``H G1 g2 (u_cmd(k-1) - u_measured(k))`` and the alpha/beta/phi prefilters;
+ 5. backstepping law; surface commands clipped to the position limits (the hedge, not the
+    clip, is what keeps the loop consistent with the limits);
+ 6. integrators ``chi += dt z1`` on axes whose error is inside the integration zone and
+    whose surface was not saturated (frozen otherwise), bounded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from autopilot.control.backstepping import backstepping_law, design_x1, design_x2
+from autopilot.control.lyapunov import lyapunov_model_rates
+from autopilot.control.outer import altitude_law, heading_to_bank, nz_to_alpha, velocity_law
+from autopilot.control.params import (
+    P_ALPHA_MAX,
+    P_ALPHA_MIN,
+    P_ALPHA_PF,
+    P_ALT_MAX,
+    P_ALT_MIN,
+    P_ALT_PF,
+    P_BANK_MAX,
+    P_BETA_MAX,
+    P_BETA_PF,
+    P_BIAS_GAIN,
+    P_BIAS_TAU,
+    P_CLIMB_MAX,
+    P_FD,
+    P_HEDGE,
+    P_HEDGE_V,
+    P_ILIM,
+    P_INV_TAU,
+    P_IZONE,
+    P_K1,
+    P_K2,
+    P_KGAMMA,
+    P_KH,
+    P_KI,
+    P_KPSI,
+    P_KV,
+    P_NSUB,
+    P_NZ_MAX,
+    P_NZ_MIN,
+    P_NZ_PF,
+    P_PHI_PF,
+    P_ROLL_MAX,
+    P_SPEED_PF,
+    P_THR_MAX,
+    P_THR_MIN,
+    P_V_MAX,
+    P_V_MIN,
+    P_XFER_TAU,
+)
+from autopilot.control.prefilter import prefilter_accel, prefilter_step
+from autopilot.onboard_model import (
+    AC_B,
+    AC_CBAR,
+    AC_G,
+    AC_MASS,
+    AC_S,
+    AC_UMAX,
+    AC_XCG,
+    AC_XCG_REF,
+    atmosphere,
+    morelli_core,
+    thrust_from_power,
+)
+
+# Mode numbers (= autopilot.protocol.CustomMode; repeated as ints for the kernel).
+MODE_ATTITUDE = 1
+MODE_PILOT = 2
+MODE_AUTOPILOT = 3
+
+# Lateral sub-modes of AUTOPILOT.
+LAT_ROLL = 0
+LAT_HEADING = 1
+
+# Nav vector.
+N_ALPHA, N_BETA, N_V, N_PHI, N_THETA, N_PSI = 0, 1, 2, 3, 4, 5
+N_P, N_Q, N_R, N_ALT, N_HDOT = 6, 7, 8, 9, 10
+N_FX, N_FY, N_FZ = 11, 12, 13  # accelerometer, body [m/s^2]
+N_DE, N_DA, N_DR, N_THR, N_POWER = 14, 15, 16, 17, 18
+N_N = 19
+
+# Target vector (set by autopilot.commands through the core).
+T_MODE, T_ALPHA, T_BETA, T_PHI, T_NZ, T_ALT, T_CLIMB, T_V, T_HDG, T_LAT = range(10)
+T_N = 10
+
+# Memory vector.
+M_ALPHA = 0  # prefilter (x, v) pairs: alpha 0-1, beta 2-3, phi 4-5, nz 6-7, alt 8-9, speed 10-11
+M_BETA = 2
+M_PHI = 4
+M_NZ = 6
+M_ALT = 8
+M_SPEED = 10
+M_CHI = 12  # 12..14 integrators [rad s]
+M_BIAS = 15  # 15..17 CX, CY, CZ biases [-]
+M_QLP = 18  # low-passed q [rad/s]
+M_DELP = 19  # low-passed elevator [rad]
+M_UDES = 20  # 20..22 last unclipped surface command [rad]
+M_SAT = 23  # 23..25 last saturation flags (elevator, aileron, rudder)
+M_VHEDGE = 26  # airspeed hedge for the next step [m/s^2]
+M_ALPHA_INV = 27  # last alpha from the n_z inversion [rad] (Newton start)
+M_XFER = 28  # 28..30 acceleration handed over at a mode switch, decaying [rad/s^2]
+M_APREV = 31  # 31..33 last x1d_ddot fed forward [rad/s^2]
+M_ENTRY = 34  # 1 after a mode entry until the next step has computed the hand-over
+M_N = 35
+
+# Output vector.
+O_DE, O_DA, O_DR, O_THR = 0, 1, 2, 3
+O_ALPHA_REF, O_BETA_REF, O_PHI_REF, O_NZ_REF = 4, 5, 6, 7
+O_ALT_REF, O_V_REF, O_HDOT_REF, O_HDG_REF = 8, 9, 10, 11
+O_V1, O_V2, O_V1DOT, O_V2DOT, O_V1DOT_MODEL, O_V2DOT_MODEL = 12, 13, 14, 15, 16, 17
+O_Z1 = 18  # 18..20
+O_Z2 = 21  # 21..23
+O_HEDGE = 24  # 24..26
+O_CHI = 27  # 27..29
+O_BIAS = 30  # 30..32
+O_UDES = 33  # 33..35
+O_ALPHA_CMD = 36  # alpha command entering the prefilter [rad]
+O_ZV = 37
+O_ZH = 38
+O_GAMMA_D = 39
+O_CT = 40
+O_THRUST = 41
+O_X2D = 42  # 42..44
+O_N = 45
+
+# Which surface serves which x1 axis (alpha: elevator, beta: rudder, phi: aileron).
+_AXIS_SURFACE = (0, 2, 1)
+
+
+@njit(cache=True)
+def _lp_gain(dt, tau):
+    if tau <= 1e-9:
+        return 1.0
+    return 1.0 - math.exp(-dt / tau)
+
+
+@njit(cache=True)
+def update_estimates(c, ac, eng, mem, nav, dt, tau_bias, tau_inv):
+    """Low-passes of the n_z inversion and the force-coefficient bias estimates (in place).
+
+    ``C_meas = m f / (qbar S)`` from the accelerometer (x: minus the on-board thrust at the
+    measured power); ``bias = lowpass(C_meas - C_model)``.
+    """
+    alpha, beta, v = nav[N_ALPHA], nav[N_BETA], max(nav[N_V], 1.0)
+    rho, _, a_snd = atmosphere(nav[N_ALT])
+    qs = max(0.5 * rho * v * v * ac[AC_S], 1.0)
+    m = ac[AC_MASS]
+    thrust = thrust_from_power(eng, nav[N_POWER], v / a_snd, nav[N_ALT])
+    cx, cy, cz, _, _, _ = morelli_core(c, alpha, beta, nav[N_P], nav[N_Q], nav[N_R], nav[N_DE],
+                                       nav[N_DA], nav[N_DR], v, ac[AC_XCG], ac[AC_B],
+                                       ac[AC_CBAR], ac[AC_XCG_REF])
+    meas0 = (m * nav[N_FX] - thrust) / qs
+    meas1 = m * nav[N_FY] / qs
+    meas2 = m * nav[N_FZ] / qs
+    kb = _lp_gain(dt, tau_bias)
+    mem[M_BIAS] += kb * (meas0 - cx - mem[M_BIAS])
+    mem[M_BIAS + 1] += kb * (meas1 - cy - mem[M_BIAS + 1])
+    mem[M_BIAS + 2] += kb * (meas2 - cz - mem[M_BIAS + 2])
+    ki = _lp_gain(dt, tau_inv)
+    mem[M_QLP] += ki * (nav[N_Q] - mem[M_QLP])
+    mem[M_DELP] += ki * (nav[N_DE] - mem[M_DELP])
+
+
+@njit(cache=True)
+def enter_mode(P, c, ac, eng, mem_in, nav):
+    """Bumpless re-initialisation of the prefilters at the current state (mode entry).
+
+    alpha/beta/phi: x_d = x1 (z1 = 0) and x_d_dot = f1 + G1 x2 + K_I chi, the rate that makes
+    x2d = x2 (z2 = 0); n_z at the measured load factor, altitude at the present altitude and
+    climb rate. The next step hands the last fed-forward reference acceleration over to the
+    new references as a decaying offset (``mode_transfer_tau_s``): a second-order prefilter's
+    acceleration jumps with its input, and that acceleration goes straight into the surface
+    command through x2d_dot, so without the hand-over "hold the present state" would still
+    step the surfaces. The integrators, biases and the airspeed prefilter (active in every
+    mode) are kept.
+    """
+    mem = mem_in.copy()
+    v = max(nav[N_V], 1.0)
+    rho, _, a_snd = atmosphere(nav[N_ALT])
+    thrust = thrust_from_power(eng, nav[N_POWER], v / a_snd, nav[N_ALT])
+    u0 = np.array((nav[N_DE], nav[N_DA], nav[N_DR]))
+    bias = P[P_BIAS_GAIN] * mem[M_BIAS:M_BIAS + 3]
+    f1, g1 = design_x1(c, ac, nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA], v, rho,
+                       thrust, u0, bias)
+    x1 = (nav[N_ALPHA], nav[N_BETA], nav[N_PHI])
+    x2 = (nav[N_P], nav[N_Q], nav[N_R])
+    lo = (P[P_ALPHA_MIN], -P[P_BETA_MAX], -P[P_ROLL_MAX])
+    hi = (P[P_ALPHA_MAX], P[P_BETA_MAX], P[P_ROLL_MAX])
+    pf = (P_ALPHA_PF, P_BETA_PF, P_PHI_PF)
+    slot = (M_ALPHA, M_BETA, M_PHI)
+    for i in range(3):
+        xdot = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
+        vd = xdot + P[P_KI + i] * mem[M_CHI + i]
+        rate = P[pf[i] + 2]
+        mem[slot[i]] = min(max(x1[i], lo[i]), hi[i])
+        mem[slot[i] + 1] = min(max(vd, -rate), rate)
+    nz = -nav[N_FZ] / ac[AC_G]
+    mem[M_NZ] = min(max(nz, P[P_NZ_MIN]), P[P_NZ_MAX])
+    mem[M_NZ + 1] = 0.0
+    mem[M_ALT] = nav[N_ALT]
+    mem[M_ALT + 1] = min(max(nav[N_HDOT], -P[P_CLIMB_MAX]), P[P_CLIMB_MAX])
+    mem[M_ALPHA_INV] = nav[N_ALPHA]
+    mem[M_ENTRY] = 1.0
+    return mem
+
+
+@njit(cache=True)
+def reset_memory(P, c, ac, eng, nav):
+    """Controller memory for a fresh start at the state ``nav``: biases at their
+    instantaneous values (no estimator transient), low-passes at the measurements, zero
+    integrators, last command = measured surfaces, airspeed reference at the airspeed."""
+    mem = np.zeros(M_N)
+    update_estimates(c, ac, eng, mem, nav, 1.0, 0.0, 0.0)
+    mem[M_UDES] = nav[N_DE]
+    mem[M_UDES + 1] = nav[N_DA]
+    mem[M_UDES + 2] = nav[N_DR]
+    mem[M_SPEED] = nav[N_V]
+    mem[M_SPEED + 1] = 0.0
+    mem = enter_mode(P, c, ac, eng, mem, nav)
+    mem[M_ENTRY] = 0.0  # a first engagement has no previous reference to hand over
+    return mem
+
+
+@njit(cache=True)
+def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
+    """One control step; returns ``(mem_next, out)`` (layouts ``M_*``, ``O_*``)."""
+    mem = mem_in.copy()
+    out = np.full(O_N, np.nan)
+    alpha, beta, phi, theta = nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA]
+    p, q, r = nav[N_P], nav[N_Q], nav[N_R]
+    v = max(nav[N_V], 1.0)
+    alt = nav[N_ALT]
+    g = ac[AC_G]
+    mode = int(tgt[T_MODE])
+    nsub = int(P[P_NSUB])
+    rho, _, a_snd = atmosphere(alt)
+    mach = v / a_snd
+    u0 = np.array((nav[N_DE], nav[N_DA], nav[N_DR]))
+    x1 = np.array((alpha, beta, phi))
+    x2 = np.array((p, q, r))
+
+    # 1. estimates
+    update_estimates(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU], P[P_INV_TAU])
+    bias = P[P_BIAS_GAIN] * mem[M_BIAS:M_BIAS + 3]
+
+    # 2. airspeed reference and throttle (every mode)
+    o = P_SPEED_PF
+    v_d, v_d_dot, _, xn, vn = prefilter_step(
+        mem[M_SPEED], mem[M_SPEED + 1], tgt[T_V], P[P_HEDGE_V] * mem[M_VHEDGE], dt, nsub,
+        P[o], P[o + 1], P[P_V_MIN], P[P_V_MAX], P[o + 2], P[o + 3])
+    mem[M_SPEED] = xn
+    mem[M_SPEED + 1] = vn
+    thr, vhedge, z_v, _, thrust, c_t = velocity_law(
+        c, ac, eng, alpha, beta, phi, theta, p, q, r, v, rho, mach, alt, nav[N_POWER], u0, bias,
+        v_d, v_d_dot, P[P_KV], P[P_THR_MIN], P[P_THR_MAX])
+    mem[M_VHEDGE] = vhedge
+
+    # 3. outer loops -> alpha, beta, phi commands
+    if mode == MODE_ATTITUDE:
+        alpha_cmd = tgt[T_ALPHA]
+    else:
+        if mode == MODE_PILOT:
+            o = P_NZ_PF
+            nz_d, _, _, xn, vn = prefilter_step(
+                mem[M_NZ], mem[M_NZ + 1], tgt[T_NZ], 0.0, dt, nsub, P[o], P[o + 1],
+                P[P_NZ_MIN], P[P_NZ_MAX], P[o + 2], P[o + 3])
+            mem[M_NZ] = xn
+            mem[M_NZ + 1] = vn
+        else:
+            o = P_ALT_PF
+            climb = min(max(tgt[T_CLIMB], 0.1), P[P_CLIMB_MAX])
+            h_d, h_d_dot, h_d_ddot, xn, vn = prefilter_step(
+                mem[M_ALT], mem[M_ALT + 1], tgt[T_ALT], 0.0, dt, nsub, P[o], P[o + 1],
+                P[P_ALT_MIN], P[P_ALT_MAX], climb, P[o + 2])
+            mem[M_ALT] = xn
+            mem[M_ALT + 1] = vn
+            nz_d, gamma_d, _, z_h = altitude_law(alt, nav[N_HDOT], v, phi, h_d, h_d_dot,
+                                                 h_d_ddot, P[P_KH], P[P_KGAMMA],
+                                                 P[P_CLIMB_MAX], g)
+            nz_d = min(max(nz_d, P[P_NZ_MIN]), P[P_NZ_MAX])
+            mem[M_NZ] = nz_d  # the n_z prefilter follows, for a bumpless PILOT entry
+            mem[M_NZ + 1] = 0.0
+            out[O_ALT_REF] = h_d
+            out[O_HDOT_REF] = h_d_dot
+            out[O_ZH] = z_h
+            out[O_GAMMA_D] = gamma_d
+        out[O_NZ_REF] = nz_d
+        alpha_cmd = nz_to_alpha(c, ac, nz_d, beta, mem[M_QLP], mem[M_DELP], v, rho, bias[2],
+                                mem[M_ALPHA_INV], P[P_ALPHA_MIN], P[P_ALPHA_MAX])
+        mem[M_ALPHA_INV] = alpha_cmd
+    if mode == MODE_ATTITUDE:
+        beta_cmd = tgt[T_BETA]
+        phi_cmd = min(max(tgt[T_PHI], -P[P_ROLL_MAX]), P[P_ROLL_MAX])
+    elif mode == MODE_PILOT:
+        beta_cmd = 0.0
+        phi_cmd = min(max(tgt[T_PHI], -P[P_ROLL_MAX]), P[P_ROLL_MAX])
+    else:
+        beta_cmd = 0.0
+        if int(tgt[T_LAT]) == LAT_HEADING:
+            phi_cmd = heading_to_bank(nav[N_PSI], tgt[T_HDG], v, P[P_KPSI], P[P_BANK_MAX], g)
+            out[O_HDG_REF] = tgt[T_HDG]
+        else:
+            phi_cmd = min(max(tgt[T_PHI], -P[P_BANK_MAX]), P[P_BANK_MAX])
+    out[O_ALPHA_CMD] = alpha_cmd
+
+    # 4. hedge H G1 g2 (u_cmd(k-1) - u_meas(k)) and the x1 prefilters
+    f1, g1 = design_x1(c, ac, alpha, beta, phi, theta, v, rho, thrust, u0, bias)
+    _, g2 = design_x2(c, ac, alpha, beta, p, q, r, v, rho, u0)
+    du = mem[M_UDES:M_UDES + 3] - u0
+    w = np.empty(3)
+    for i in range(3):
+        w[i] = g2[i, 0] * du[0] + g2[i, 1] * du[1] + g2[i, 2] * du[2]
+    hedge = np.empty(3)
+    for i in range(3):
+        hedge[i] = P[P_HEDGE + i] * (g1[i, 0] * w[0] + g1[i, 1] * w[1] + g1[i, 2] * w[2])
+    cmd = (alpha_cmd, beta_cmd, phi_cmd)
+    lo = (P[P_ALPHA_MIN], -P[P_BETA_MAX], -P[P_ROLL_MAX])
+    hi = (P[P_ALPHA_MAX], P[P_BETA_MAX], P[P_ROLL_MAX])
+    pf = (P_ALPHA_PF, P_BETA_PF, P_PHI_PF)
+    slot = (M_ALPHA, M_BETA, M_PHI)
+    x1d = np.empty(3)
+    x1d_dot = np.empty(3)
+    x1d_ddot = np.empty(3)
+    entry = mem[M_ENTRY] > 0.5
+    decay = math.exp(-dt / max(P[P_XFER_TAU], 1e-6))
+    for i in range(3):
+        o = pf[i]
+        if entry:
+            a_new = prefilter_accel(mem[slot[i]], mem[slot[i] + 1], cmd[i], P[o], P[o + 1],
+                                    lo[i], hi[i], P[o + 2], P[o + 3])
+            mem[M_XFER + i] = mem[M_APREV + i] - a_new
+        xd, vd, ad, xn, vn = prefilter_step(mem[slot[i]], mem[slot[i] + 1], cmd[i], hedge[i],
+                                            dt, nsub, P[o], P[o + 1], lo[i], hi[i], P[o + 2],
+                                            P[o + 3], mem[M_XFER + i])
+        x1d[i] = xd
+        x1d_dot[i] = vd
+        x1d_ddot[i] = ad
+        mem[slot[i]] = xn
+        mem[slot[i] + 1] = vn
+        mem[M_APREV + i] = ad
+        mem[M_XFER + i] *= decay
+    mem[M_ENTRY] = 0.0
+
+    # 5. integrator gates, then the backstepping law
+    ki = np.array((P[P_KI], P[P_KI + 1], P[P_KI + 2]))
+    chi = mem[M_CHI:M_CHI + 3].copy()
+    gate = np.zeros(3)
+    for i in range(3):
+        if (ki[i] > 0.0 and abs(x1[i] - x1d[i]) < P[P_IZONE]
+                and mem[M_SAT + _AXIS_SURFACE[i]] < 0.5):
+            gate[i] = 1.0
+    (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
+     v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot, x1d_ddot, P[P_K1],
+                                P[P_K2], ki, v, rho, thrust, u0, bias, P[P_FD])
+    u_cmd = np.empty(3)
+    for j in range(3):
+        umax = ac[AC_UMAX + j]
+        u_cmd[j] = min(max(u[j], -umax), umax)
+        mem[M_SAT + j] = 1.0 if abs(u[j]) >= umax else 0.0
+        mem[M_UDES + j] = u[j]
+
+    # 6. integrators (frozen axes keep their value), bounded
+    chi_dot = np.empty(3)
+    for i in range(3):
+        chi_dot[i] = gate[i] * z1[i]
+        lim = P[P_ILIM]
+        mem[M_CHI + i] = min(max(chi[i] + dt * chi_dot[i], -lim), lim)
+
+    # Lyapunov rates along the model with the surfaces where they are (not where commanded)
+    z1_dot = x1_dot - x1d_dot
+    z2_dot = f2b - x2d_dot
+    v1m, v2m = lyapunov_model_rates(z1, z2, chi, chi_dot, ki, z1_dot, z2_dot)
+
+    out[O_DE] = u_cmd[0]
+    out[O_DA] = u_cmd[1]
+    out[O_DR] = u_cmd[2]
+    out[O_THR] = thr
+    out[O_ALPHA_REF] = x1d[0]
+    out[O_BETA_REF] = x1d[1]
+    out[O_PHI_REF] = x1d[2]
+    out[O_V_REF] = v_d
+    out[O_V1] = v1
+    out[O_V2] = v2
+    out[O_V1DOT] = v1_dot
+    out[O_V2DOT] = v2_dot
+    out[O_V1DOT_MODEL] = v1m
+    out[O_V2DOT_MODEL] = v2m
+    for i in range(3):
+        out[O_Z1 + i] = z1[i]
+        out[O_Z2 + i] = z2[i]
+        out[O_HEDGE + i] = hedge[i]
+        out[O_CHI + i] = mem[M_CHI + i]
+        out[O_BIAS + i] = mem[M_BIAS + i]
+        out[O_UDES + i] = u[i]
+        out[O_X2D + i] = x2d[i]
+    out[O_ZV] = z_v
+    out[O_CT] = c_t
+    out[O_THRUST] = thrust
+    return mem, out

@@ -1,0 +1,173 @@
+"""Outer loops: load factor -> alpha (Eq. 18), altitude -> flight path -> load factor
+(Eqs. 19-24 as corrected in the ERRATA), airspeed -> throttle (Eqs. 25-30 corrected) and the
+heading-to-bank law of AUTOPILOT mode.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from autopilot.onboard_model import (
+    AC_B,
+    AC_CBAR,
+    AC_G,
+    AC_MASS,
+    AC_S,
+    AC_XCG,
+    AC_XCG_REF,
+    morelli_core,
+    morelli_cz_alpha,
+    power_from_thrust,
+    steady_thrust,
+    tgear_inverse,
+    thrust_from_power,
+    thrust_gain,
+)
+
+
+@njit(cache=True)
+def nz_to_alpha(c, ac, nz_d, beta, q_lp, de_lp, airspeed, rho, bias_cz, alpha_guess, alpha_min,
+                alpha_max):
+    """alpha_d from a load-factor demand by inverting the on-board C_Z (Eq. 18).
+
+    ``n_z = -qbar S C_Z / (m g)`` (ERRATA sign) with ``C_Z = CZ0(alpha, beta, de_lp) +
+    CZq(alpha) q_lp cbar / 2V + bias_cz``; ``q_lp`` and ``de_lp`` are low-passed (ERRATA: this
+    breaks the algebraic loop elevator -> alpha_d -> elevator). Safeguarded Newton on
+    [alpha_min, alpha_max], where C_Z decreases with alpha; the demand is clipped there.
+    """
+    m = ac[AC_MASS]
+    g = ac[AC_G]
+    cbar = ac[AC_CBAR]
+    v = max(airspeed, 1.0)
+    qs = max(0.5 * rho * v * v * ac[AC_S], 1.0)
+    cz_target = -nz_d * m * g / qs - bias_cz
+    f_lo = morelli_cz_alpha(c, alpha_min, beta, q_lp, de_lp, v, cbar)[0] - cz_target
+    if f_lo <= 0.0:
+        return alpha_min
+    f_hi = morelli_cz_alpha(c, alpha_max, beta, q_lp, de_lp, v, cbar)[0] - cz_target
+    if f_hi >= 0.0:
+        return alpha_max
+    lo = alpha_min
+    hi = alpha_max
+    a = min(max(alpha_guess, lo), hi)
+    for _ in range(30):
+        cz, dcz = morelli_cz_alpha(c, a, beta, q_lp, de_lp, v, cbar)
+        f = cz - cz_target
+        if f > 0.0:
+            lo = a
+        else:
+            hi = a
+        if dcz < 0.0:
+            an = a - f / dcz
+        else:
+            an = 0.5 * (lo + hi)
+        if an <= lo or an >= hi:
+            an = 0.5 * (lo + hi)
+        if abs(an - a) < 1e-11:
+            a = an
+            break
+        a = an
+    return a
+
+
+@njit(cache=True)
+def altitude_law(altitude, climb_rate, airspeed, phi, h_d, h_d_dot, h_d_ddot, k_h, k_gamma,
+                 climb_max, g):
+    """Load-factor demand that makes the altitude error obey ``z_h_dot = -k_H z_h``.
+
+    ERRATA Eq. 24: a flight-path command between H and alpha (flying the printed alpha law
+    has a positive real root): ``gamma_d = asin((H_d_dot - k_H z_h)/V)``; from
+    ``V gamma_dot = g (n_z cos(phi) - cos(gamma))``,
+    ``n_z,d = [cos(gamma) + (V/g)(gamma_d_dot + k_gamma (gamma_d - gamma))] / cos(phi)``
+    (the ERRATA's form at wings level), with ``gamma_d_dot`` from the prefilter derivatives
+    and the measured climb rate (V frozen).
+
+    Returns ``(nz_d, gamma_d, gamma, z_h)``.
+    """
+    v = max(airspeed, 1.0)
+    z_h = altitude - h_d
+    hc = h_d_dot - k_h * z_h
+    hc_dot = h_d_ddot - k_h * (climb_rate - h_d_dot)
+    if hc > climb_max:
+        hc = climb_max
+        hc_dot = 0.0
+    elif hc < -climb_max:
+        hc = -climb_max
+        hc_dot = 0.0
+    s = min(max(hc / v, -0.9), 0.9)
+    gamma_d = math.asin(s)
+    gamma_d_dot = hc_dot / (v * math.cos(gamma_d))
+    gamma = math.asin(min(max(climb_rate / v, -0.99), 0.99))
+    cphi = max(math.cos(phi), 0.3)
+    nz_d = (math.cos(gamma) + v / g * (gamma_d_dot + k_gamma * (gamma_d - gamma))) / cphi
+    return nz_d, gamma_d, gamma, z_h
+
+
+@njit(cache=True)
+def speed_dynamics(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho, mach,
+                   altitude, power_pct, u0, bias):
+    """``f`` of Eq. (26): dV/dt at the present thrust (on-board map at the measured power)
+    with the bias-corrected on-board forces, and that thrust [N]."""
+    m = ac[AC_MASS]
+    g = ac[AC_G]
+    v = max(airspeed, 1.0)
+    qs = 0.5 * rho * v * v * ac[AC_S]
+    thrust = thrust_from_power(eng, power_pct, mach, altitude)
+    cx, cy, cz, _, _, _ = morelli_core(c, alpha, beta, p, q, r, u0[0], u0[1], u0[2], v,
+                                       ac[AC_XCG], ac[AC_B], ac[AC_CBAR], ac[AC_XCG_REF])
+    fx = qs * (cx + bias[0]) + thrust
+    fy = qs * (cy + bias[1])
+    fz = qs * (cz + bias[2])
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    sb, cb = math.sin(beta), math.cos(beta)
+    sp, cp = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    f = ((ca * cb * fx + sb * fy + sa * cb * fz) / m
+         + g * (-ca * cb * st + sb * sp * ct + sa * cb * cp * ct))
+    return f, thrust
+
+
+@njit(cache=True)
+def velocity_law(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho, mach, altitude,
+                 power_pct, u0, bias, v_d, v_d_dot, k_v, thr_min, thr_max):
+    """Throttle from Eq. (30) corrected: ``h u = -k_V z_V - f + V_d_dot``.
+
+    ``h u`` is the thrust increment through the on-board steady map: the law asks for
+    ``T_des = T + m (-k_V z_V - f + V_d_dot) / (cos a cos b)`` and the lever is the steady
+    map's inverse at ``T_des`` (TGEAR^-1 of the power whose thrust is ``T_des``), i.e. Eq. 30
+    with ``h = cos a cos b C_T / m`` and ``C_T = dT/dthrottle`` exact on each linear piece of
+    the map (idle..mil, mil..max).
+
+    Returns ``(throttle, hedge, z_v, f, thrust, c_t)``: ``hedge`` [m/s^2] is the
+    acceleration lost to the lever limits, for the airspeed prefilter.
+    """
+    m = ac[AC_MASS]
+    f, thrust = speed_dynamics(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho,
+                               mach, altitude, power_pct, u0, bias)
+    z_v = airspeed - v_d
+    h_unit = math.cos(alpha) * math.cos(beta) / m  # dV_dot / dT [1/kg]
+    h_unit = max(h_unit, 1e-3 / m)
+    t_des = thrust + (-k_v * z_v - f + v_d_dot) / h_unit
+    p_des = power_from_thrust(eng, t_des, mach, altitude)
+    thr = min(max(tgear_inverse(p_des), thr_min), thr_max)
+    t_ach = steady_thrust(eng, thr, mach, altitude)
+    hedge = h_unit * (t_des - t_ach)
+    c_t = thrust_gain(eng, thr, mach, altitude)
+    return thr, hedge, z_v, f, thrust, c_t
+
+
+@njit(cache=True)
+def wrap_pi(angle):
+    """Angle wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def heading_to_bank(psi, psi_d, airspeed, k_psi, bank_max, g):
+    """Proportional heading hold: the coordinated-turn bank for a turn rate
+    ``k_psi * (psi_d - psi)``, ``phi_d = atan(V k_psi e / g)``, limited to +-bank_max."""
+    e = wrap_pi(psi_d - psi)
+    phi_d = math.atan(airspeed * k_psi * e / g)
+    return min(max(phi_d, -bank_max), bank_max)

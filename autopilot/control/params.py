@@ -1,0 +1,353 @@
+"""Every gain, prefilter and limit of the control laws, in one frozen dataclass.
+
+Values are SI and radians (the MAVLink name table below exposes the same units). The defaults
+are one set of gains for every mode and flight condition: the paper's K1 = 5, K2 = 11,
+k_H = 1.5, k_V = 0.9 and the ERRATA prototype's prefilters, hedging and bias estimation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+_D = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Configuration of the backstepping laws (frozen; check with :meth:`validate`)."""
+
+    control_rate_hz: float = 100.0
+    """Rate at which the laws run on the plant's simulation time [Hz]."""
+
+    # --- backstepping (Eqs. 9-17 as corrected in the ERRATA) --------------------------
+    k1: float = 5.0
+    """First backstepping gain K1 = k1 I (alpha, beta, phi errors) [1/s]."""
+    k2: float = 11.0
+    """Second backstepping gain K2 = k2 I (p, q, r errors) [1/s]."""
+    ki_alpha: float = 4.0
+    """Integral gain on the alpha error, z1_dot gets -ki*chi [1/s^2]."""
+    ki_beta: float = 2.0
+    """Integral gain on the beta error [1/s^2]."""
+    ki_phi: float = 2.0
+    """Integral gain on the roll-angle error [1/s^2]."""
+    integral_limit_rad_s: float = 0.05
+    """Bound on each integrator state |chi_i| [rad s]."""
+    integral_zone_rad: float = 2.0 * _D
+    """An axis integrates only while its |z1_i| is below this [rad] (no wind-up in steps)."""
+    bias_tau_s: float = 0.5
+    """Time constant of the low-passed force-coefficient bias estimates
+    (accelerometer minus on-board model) [s]."""
+    bias_gain: float = 1.0
+    """Share of the estimated force-coefficient biases the laws apply (0 disables) [-]."""
+    hedge_alpha: float = 1.0
+    """Pseudo-control-hedging gain on the alpha reference (1 = full hedge) [-]."""
+    hedge_beta: float = 0.0
+    """Pseudo-control-hedging gain on the beta reference [-]."""
+    hedge_phi: float = 1.0
+    """Pseudo-control-hedging gain on the roll reference [-]."""
+    x2d_dot_step_s: float = 1e-4
+    """Time step of the central difference that gives x2d_dot along the model flow [s]."""
+
+    # --- reference prefilters (second order, magnitude/rate/acceleration limits) -------
+    alpha_omega: float = 5.0
+    """Alpha prefilter natural frequency [rad/s]."""
+    alpha_zeta: float = 1.0
+    """Alpha prefilter damping ratio [-]."""
+    alpha_rate_max: float = 20.0 * _D
+    """Alpha reference rate limit [rad/s]."""
+    alpha_acc_max: float = 60.0 * _D
+    """Alpha reference acceleration limit [rad/s^2]."""
+    beta_omega: float = 5.0
+    """Beta prefilter natural frequency [rad/s]."""
+    beta_zeta: float = 1.0
+    """Beta prefilter damping ratio [-]."""
+    beta_rate_max: float = 20.0 * _D
+    """Beta reference rate limit [rad/s]."""
+    beta_acc_max: float = 60.0 * _D
+    """Beta reference acceleration limit [rad/s^2]."""
+    phi_omega: float = 5.0
+    """Roll prefilter natural frequency [rad/s]."""
+    phi_zeta: float = 1.0
+    """Roll prefilter damping ratio [-]."""
+    phi_rate_max: float = 150.0 * _D
+    """Roll reference rate limit [rad/s]."""
+    phi_acc_max: float = 400.0 * _D
+    """Roll reference acceleration limit [rad/s^2]."""
+    nz_omega: float = 8.0
+    """Load-factor prefilter natural frequency [rad/s]."""
+    nz_zeta: float = 1.0
+    """Load-factor prefilter damping ratio [-]."""
+    nz_rate_max: float = 10.0
+    """Load-factor reference rate limit [g/s]."""
+    nz_acc_max: float = 300.0
+    """Load-factor reference acceleration limit [g/s^2]."""
+    alt_omega: float = 1.5
+    """Altitude prefilter natural frequency [rad/s]."""
+    alt_zeta: float = 1.0
+    """Altitude prefilter damping ratio [-]."""
+    alt_acc_max: float = 2.5
+    """Altitude reference acceleration limit (its rate limit is the commanded climb rate)
+    [m/s^2]."""
+    speed_omega: float = 0.6
+    """Airspeed prefilter natural frequency [rad/s]."""
+    speed_zeta: float = 1.0
+    """Airspeed prefilter damping ratio [-]."""
+    speed_rate_max: float = 2.0
+    """Airspeed reference rate limit [m/s^2]."""
+    speed_acc_max: float = 1.0
+    """Airspeed reference acceleration limit [m/s^3]."""
+    mode_transfer_tau_s: float = 0.2
+    """Decay time of the reference acceleration handed over at a mode switch (keeps the
+    surface commands continuous) [s]."""
+    prefilter_substeps: int = 4
+    """Sub-steps per control period of the prefilter integration [-]."""
+
+    # --- outer loops ----------------------------------------------------------------
+    inversion_tau_s: float = 0.3
+    """Low-pass time constant of q and elevator inside the n_z -> alpha inversion (breaks
+    the algebraic loop elevator -> alpha_d -> elevator, ERRATA) [s]."""
+    k_h: float = 1.5
+    """Altitude error gain k_H (z_h_dot = -k_H z_h) [1/s]."""
+    k_gamma: float = 1.2
+    """Flight-path error gain k_gamma [1/s]."""
+    k_v: float = 0.9
+    """Airspeed error gain k_V (z_V_dot = -k_V z_V, Eq. 30 corrected) [1/s]."""
+    hedge_speed: float = 1.0
+    """Hedging gain of the airspeed reference against throttle saturation [-]."""
+    heading_gain: float = 0.3
+    """Heading hold: desired turn rate per heading error, bank = atan(V k e / g) [1/s]."""
+
+    # --- limits ----------------------------------------------------------------------
+    alpha_min_rad: float = -5.0 * _D
+    """Lowest alpha reference [rad]."""
+    alpha_max_rad: float = 25.0 * _D
+    """Highest alpha reference [rad]."""
+    beta_max_rad: float = 10.0 * _D
+    """Largest |beta| reference [rad]."""
+    roll_max_rad: float = 80.0 * _D
+    """Largest |roll| reference in ATTITUDE and PILOT modes [rad]."""
+    bank_max_rad: float = 30.0 * _D
+    """Largest |bank| reference in AUTOPILOT mode (roll or heading hold) [rad]."""
+    nz_min_g: float = -3.0
+    """Lowest load-factor reference [g]."""
+    nz_max_g: float = 9.0
+    """Highest load-factor reference [g]."""
+    climb_rate_default_mps: float = 20.0
+    """Climb/descent rate used when an altitude command gives none [m/s]."""
+    climb_rate_max_mps: float = 60.0
+    """Largest climb/descent rate, commanded or corrective [m/s]."""
+    altitude_min_m: float = 100.0
+    """Lowest altitude target accepted [m]."""
+    altitude_max_m: float = 15000.0
+    """Highest altitude target accepted [m]."""
+    airspeed_min_mps: float = 90.0
+    """Lowest airspeed target accepted, and the lowest speed at which a mode engages [m/s]."""
+    airspeed_max_mps: float = 400.0
+    """Highest airspeed target accepted [m/s]."""
+    throttle_min: float = 0.0
+    """Lowest throttle lever command [0..1]."""
+    throttle_max: float = 1.0
+    """Highest throttle lever command [0..1]."""
+
+    def validate(self) -> ControlParams:
+        """Raise ``ValueError`` naming the first invalid field; return ``self`` if valid."""
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{f.name}: must be a finite number, got {v!r}")
+        positive = ("control_rate_hz", "k1", "k2", "bias_tau_s", "x2d_dot_step_s",
+                    "inversion_tau_s", "k_h", "k_gamma", "k_v", "heading_gain",
+                    "integral_limit_rad_s", "integral_zone_rad", "climb_rate_default_mps",
+                    "climb_rate_max_mps", "beta_max_rad", "roll_max_rad", "bank_max_rad",
+                    "alt_acc_max", "mode_transfer_tau_s")
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        for name in ("ki_alpha", "ki_beta", "ki_phi"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
+        for name in ("bias_gain", "hedge_alpha", "hedge_beta", "hedge_phi", "hedge_speed"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name}: must be in [0, 1], got {getattr(self, name)!r}")
+        for axis in ("alpha", "beta", "phi", "nz", "alt", "speed"):
+            for part in ("omega", "zeta", "acc_max"):
+                name = f"{axis}_{part}"
+                if getattr(self, name) <= 0.0:
+                    raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+            if axis not in ("alt",) and getattr(self, f"{axis}_rate_max") <= 0.0:
+                raise ValueError(f"{axis}_rate_max: must be > 0")
+        if not isinstance(self.prefilter_substeps, int) or not 1 <= self.prefilter_substeps <= 64:
+            raise ValueError("prefilter_substeps: must be an integer in 1..64")
+        if not 10.0 <= self.control_rate_hz <= 1000.0:
+            raise ValueError("control_rate_hz: must be in 10..1000")
+        if self.x2d_dot_step_s > 0.1 / self.control_rate_hz:
+            raise ValueError("x2d_dot_step_s: must be well below the control period")
+        pairs = (("alpha_min_rad", "alpha_max_rad"), ("nz_min_g", "nz_max_g"),
+                 ("altitude_min_m", "altitude_max_m"), ("airspeed_min_mps", "airspeed_max_mps"),
+                 ("throttle_min", "throttle_max"))
+        for lo, hi in pairs:
+            if getattr(self, lo) >= getattr(self, hi):
+                raise ValueError(f"{lo}: must be below {hi}")
+        if not -15.0 * _D <= self.alpha_min_rad < 0.0:
+            raise ValueError("alpha_min_rad: must be in [-15 deg, 0)")
+        if not 5.0 * _D < self.alpha_max_rad <= 40.0 * _D:
+            raise ValueError("alpha_max_rad: must be in (5 deg, 40 deg] (Morelli fit box)")
+        if not self.nz_min_g < 1.0 < self.nz_max_g:
+            raise ValueError("nz_min_g: the load-factor range must contain 1 g")
+        if self.roll_max_rad > 89.0 * _D or self.bank_max_rad > self.roll_max_rad:
+            raise ValueError("bank_max_rad: must be <= roll_max_rad <= 89 deg")
+        if self.beta_max_rad > 20.0 * _D:
+            raise ValueError("beta_max_rad: must be <= 20 deg")
+        if self.climb_rate_default_mps > self.climb_rate_max_mps:
+            raise ValueError("climb_rate_default_mps: must not exceed climb_rate_max_mps")
+        if self.throttle_min < 0.0 or self.throttle_max > 1.0:
+            raise ValueError("throttle_min: the throttle range must lie in [0, 1]")
+        if self.altitude_min_m < 0.0:
+            raise ValueError("altitude_min_m: must be >= 0")
+        if self.airspeed_min_mps < 30.0:
+            raise ValueError("airspeed_min_mps: must be >= 30 m/s")
+        return self
+
+    @property
+    def dt_s(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.control_rate_hz
+
+    def to_array(self) -> np.ndarray:
+        """Packed float64 array for the numba kernels (layout ``P_*``), read-only."""
+        a = np.empty(P_N)
+        for name, idx in _P_INDEX.items():
+            a[idx] = float(getattr(self, name))
+        a.flags.writeable = False
+        return a
+
+
+# Layout of ControlParams.to_array(): one slot per field, in declaration order.
+_P_FIELDS = tuple(f.name for f in fields(ControlParams))
+_P_INDEX = {name: i for i, name in enumerate(_P_FIELDS)}
+P_N = len(_P_FIELDS)
+P_RATE = _P_INDEX["control_rate_hz"]
+P_K1 = _P_INDEX["k1"]
+P_K2 = _P_INDEX["k2"]
+P_KI = _P_INDEX["ki_alpha"]  # ki_alpha, ki_beta, ki_phi are consecutive
+P_ILIM = _P_INDEX["integral_limit_rad_s"]
+P_IZONE = _P_INDEX["integral_zone_rad"]
+P_BIAS_TAU = _P_INDEX["bias_tau_s"]
+P_BIAS_GAIN = _P_INDEX["bias_gain"]
+P_HEDGE = _P_INDEX["hedge_alpha"]  # hedge_alpha, hedge_beta, hedge_phi consecutive
+P_FD = _P_INDEX["x2d_dot_step_s"]
+P_ALPHA_PF = _P_INDEX["alpha_omega"]  # omega, zeta, rate, acc consecutive per axis
+P_BETA_PF = _P_INDEX["beta_omega"]
+P_PHI_PF = _P_INDEX["phi_omega"]
+P_NZ_PF = _P_INDEX["nz_omega"]
+P_ALT_PF = _P_INDEX["alt_omega"]  # omega, zeta, acc (rate from the command)
+P_SPEED_PF = _P_INDEX["speed_omega"]
+P_XFER_TAU = _P_INDEX["mode_transfer_tau_s"]
+P_NSUB = _P_INDEX["prefilter_substeps"]
+P_INV_TAU = _P_INDEX["inversion_tau_s"]
+P_KH = _P_INDEX["k_h"]
+P_KGAMMA = _P_INDEX["k_gamma"]
+P_KV = _P_INDEX["k_v"]
+P_HEDGE_V = _P_INDEX["hedge_speed"]
+P_KPSI = _P_INDEX["heading_gain"]
+P_ALPHA_MIN = _P_INDEX["alpha_min_rad"]
+P_ALPHA_MAX = _P_INDEX["alpha_max_rad"]
+P_BETA_MAX = _P_INDEX["beta_max_rad"]
+P_ROLL_MAX = _P_INDEX["roll_max_rad"]
+P_BANK_MAX = _P_INDEX["bank_max_rad"]
+P_NZ_MIN = _P_INDEX["nz_min_g"]
+P_NZ_MAX = _P_INDEX["nz_max_g"]
+P_CLIMB_MAX = _P_INDEX["climb_rate_max_mps"]
+P_ALT_MIN = _P_INDEX["altitude_min_m"]
+P_ALT_MAX = _P_INDEX["altitude_max_m"]
+P_V_MIN = _P_INDEX["airspeed_min_mps"]
+P_V_MAX = _P_INDEX["airspeed_max_mps"]
+P_THR_MIN = _P_INDEX["throttle_min"]
+P_THR_MAX = _P_INDEX["throttle_max"]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One MAVLink-visible parameter: the field it sets and the range accepted."""
+
+    field: str
+    """Name of the ControlParams field."""
+    min_value: float
+    """Smallest value accepted (field units)."""
+    max_value: float
+    """Largest value accepted (field units)."""
+    unit: str
+    """Unit of the value, for ground-station display."""
+
+
+def _p(field_name: str, lo: float, hi: float, unit: str) -> ParamSpec:
+    return ParamSpec(field_name, lo, hi, unit)
+
+
+PARAM_TABLE: dict[str, ParamSpec] = {
+    # name (<= 16 chars, MAVLink PARAM_ID)  -> field, min, max, unit
+    "CTL_RATE_HZ": _p("control_rate_hz", 50.0, 400.0, "Hz"),
+    "BS_K1": _p("k1", 0.5, 20.0, "1/s"),
+    "BS_K2": _p("k2", 1.0, 40.0, "1/s"),
+    "BS_KI_A": _p("ki_alpha", 0.0, 20.0, "1/s^2"),
+    "BS_KI_B": _p("ki_beta", 0.0, 20.0, "1/s^2"),
+    "BS_KI_P": _p("ki_phi", 0.0, 20.0, "1/s^2"),
+    "BS_I_LIM": _p("integral_limit_rad_s", 1e-4, 1.0, "rad s"),
+    "BS_I_ZONE": _p("integral_zone_rad", 1e-3, 0.5, "rad"),
+    "BS_BIAS_TAU": _p("bias_tau_s", 0.02, 20.0, "s"),
+    "BS_BIAS_GAIN": _p("bias_gain", 0.0, 1.0, "-"),
+    "BS_HEDGE_A": _p("hedge_alpha", 0.0, 1.0, "-"),
+    "BS_HEDGE_B": _p("hedge_beta", 0.0, 1.0, "-"),
+    "BS_HEDGE_P": _p("hedge_phi", 0.0, 1.0, "-"),
+    "BS_FD_STEP": _p("x2d_dot_step_s", 1e-6, 1e-3, "s"),
+    "APF_OMEGA": _p("alpha_omega", 0.5, 30.0, "rad/s"),
+    "APF_ZETA": _p("alpha_zeta", 0.3, 3.0, "-"),
+    "APF_RATE": _p("alpha_rate_max", 0.01, 2.0, "rad/s"),
+    "APF_ACC": _p("alpha_acc_max", 0.01, 20.0, "rad/s^2"),
+    "BPF_OMEGA": _p("beta_omega", 0.5, 30.0, "rad/s"),
+    "BPF_ZETA": _p("beta_zeta", 0.3, 3.0, "-"),
+    "BPF_RATE": _p("beta_rate_max", 0.01, 2.0, "rad/s"),
+    "BPF_ACC": _p("beta_acc_max", 0.01, 20.0, "rad/s^2"),
+    "RPF_OMEGA": _p("phi_omega", 0.5, 30.0, "rad/s"),
+    "RPF_ZETA": _p("phi_zeta", 0.3, 3.0, "-"),
+    "RPF_RATE": _p("phi_rate_max", 0.01, 6.0, "rad/s"),
+    "RPF_ACC": _p("phi_acc_max", 0.01, 40.0, "rad/s^2"),
+    "NZPF_OMEGA": _p("nz_omega", 0.5, 50.0, "rad/s"),
+    "NZPF_ZETA": _p("nz_zeta", 0.3, 3.0, "-"),
+    "NZPF_RATE": _p("nz_rate_max", 0.1, 100.0, "g/s"),
+    "NZPF_ACC": _p("nz_acc_max", 0.1, 2000.0, "g/s^2"),
+    "HPF_OMEGA": _p("alt_omega", 0.1, 10.0, "rad/s"),
+    "HPF_ZETA": _p("alt_zeta", 0.3, 3.0, "-"),
+    "HPF_ACC": _p("alt_acc_max", 0.1, 30.0, "m/s^2"),
+    "VPF_OMEGA": _p("speed_omega", 0.05, 5.0, "rad/s"),
+    "VPF_ZETA": _p("speed_zeta", 0.3, 3.0, "-"),
+    "VPF_RATE": _p("speed_rate_max", 0.1, 20.0, "m/s^2"),
+    "VPF_ACC": _p("speed_acc_max", 0.05, 20.0, "m/s^3"),
+    "MODE_XFER_TAU": _p("mode_transfer_tau_s", 0.005, 2.0, "s"),
+    "PF_SUBSTEPS": _p("prefilter_substeps", 1, 64, "-"),
+    "NZ_INV_TAU": _p("inversion_tau_s", 0.0, 5.0, "s"),
+    "ALT_KH": _p("k_h", 0.05, 10.0, "1/s"),
+    "ALT_KGAM": _p("k_gamma", 0.05, 10.0, "1/s"),
+    "SPD_KV": _p("k_v", 0.05, 10.0, "1/s"),
+    "SPD_HEDGE": _p("hedge_speed", 0.0, 1.0, "-"),
+    "HDG_K": _p("heading_gain", 0.01, 5.0, "1/s"),
+    "LIM_ALPHA_MIN": _p("alpha_min_rad", -15.0 * _D, -0.1 * _D, "rad"),
+    "LIM_ALPHA_MAX": _p("alpha_max_rad", 5.1 * _D, 40.0 * _D, "rad"),
+    "LIM_BETA": _p("beta_max_rad", 0.1 * _D, 20.0 * _D, "rad"),
+    "LIM_ROLL": _p("roll_max_rad", 1.0 * _D, 89.0 * _D, "rad"),
+    "LIM_BANK": _p("bank_max_rad", 1.0 * _D, 89.0 * _D, "rad"),
+    "LIM_NZ_MIN": _p("nz_min_g", -5.0, 0.9, "g"),
+    "LIM_NZ_MAX": _p("nz_max_g", 1.1, 9.5, "g"),
+    "LIM_CLIMB_DEF": _p("climb_rate_default_mps", 0.1, 150.0, "m/s"),
+    "LIM_CLIMB": _p("climb_rate_max_mps", 0.1, 150.0, "m/s"),
+    "LIM_ALT_MIN": _p("altitude_min_m", 0.0, 20000.0, "m"),
+    "LIM_ALT_MAX": _p("altitude_max_m", 100.0, 20000.0, "m"),
+    "LIM_SPD_MIN": _p("airspeed_min_mps", 30.0, 300.0, "m/s"),
+    "LIM_SPD_MAX": _p("airspeed_max_mps", 100.0, 600.0, "m/s"),
+    "LIM_THR_MIN": _p("throttle_min", 0.0, 0.99, "-"),
+    "LIM_THR_MAX": _p("throttle_max", 0.01, 1.0, "-"),
+}
+"""MAVLink parameter names -> ControlParams fields with the accepted range (field units)."""

@@ -1,0 +1,298 @@
+"""Sans-IO autopilot core: NavState in, actuator command and diagnostics out.
+
+The core runs on the plant's simulation time (``nav.time_s``), never the wall clock: a step
+is taken when a frame at or after the next control instant arrives (frames in between get
+the held command), and the elapsed simulation time is what the prefilters and integrators
+advance by. Ground-station input changes its state only through
+:func:`autopilot.commands.handle`.
+
+Typical use::
+
+    core = AutopilotCore(ControlParams())
+    core.reset(nav)                      # references from the state, trim speed held
+    cmd, diag = core.step(nav)           # every frame
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numba import njit
+
+from autopilot.control import law
+from autopilot.control.params import ControlParams
+from autopilot.modes import LateralMode, Targets, entry_targets
+from autopilot.nav import NavState
+from autopilot.onboard_model import AircraftConstants, load_engine, load_morelli
+from autopilot.protocol import CustomMode
+
+MAX_STEP_PERIODS = 10.0
+"""A gap in the frames longer than this many control periods is integrated as this many
+(a stalled link must not make the prefilters jump)."""
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorCommand:
+    """Commands for the plant's actuators (SI, the plant's sign conventions)."""
+
+    elevator_rad: float
+    """Elevator command [rad], + trailing edge down."""
+    aileron_rad: float
+    """Aileron command [rad], + right aileron down."""
+    rudder_rad: float
+    """Rudder command [rad], + decreases r."""
+    throttle: float
+    """Throttle lever [0..1]."""
+
+
+_DIAG_SCALARS: dict[str, tuple[int, str]] = {
+    "alpha_ref_rad": (law.O_ALPHA_REF, "Prefiltered alpha reference x1d[0] [rad]."),
+    "beta_ref_rad": (law.O_BETA_REF, "Prefiltered beta reference [rad]."),
+    "phi_ref_rad": (law.O_PHI_REF, "Prefiltered roll reference [rad]."),
+    "nz_ref_g": (law.O_NZ_REF, "Load-factor reference [g] (NaN in ATTITUDE mode)."),
+    "altitude_ref_m": (law.O_ALT_REF, "Altitude reference H_d [m] (NaN outside AUTOPILOT)."),
+    "airspeed_ref_mps": (law.O_V_REF, "Prefiltered airspeed reference V_d [m/s]."),
+    "climb_rate_ref_mps": (law.O_HDOT_REF,
+                           "Climb-rate reference H_d_dot [m/s] (NaN outside AUTOPILOT)."),
+    "heading_ref_rad": (law.O_HDG_REF,
+                        "Heading target [rad] (NaN unless AUTOPILOT heading hold)."),
+    "alpha_cmd_rad": (law.O_ALPHA_CMD, "Alpha command entering the prefilter (the target, or "
+                      "the C_Z inversion's output) [rad]."),
+    "lyapunov_v1": (law.O_V1, "V1 = |z1|^2/2 + sum ki chi^2/2."),
+    "lyapunov_v2": (law.O_V2, "V2 = V1 + |z2|^2/2."),
+    "lyapunov_v1_dot": (law.O_V1DOT, "Designed dV1/dt = -z1'K1z1 + z1'G1z2."),
+    "lyapunov_v2_dot": (law.O_V2DOT, "Designed dV2/dt = -z1'K1z1 - z2'K2z2."),
+    "lyapunov_v1_dot_model": (law.O_V1DOT_MODEL,
+                              "dV1/dt along the on-board model at the measured surfaces."),
+    "lyapunov_v2_dot_model": (law.O_V2DOT_MODEL, "dV2/dt along the on-board model at the "
+                              "measured surfaces (differs from the design by actuator lag)."),
+    "airspeed_error_mps": (law.O_ZV, "z_V = V - V_d [m/s]."),
+    "thrust_gain_n": (law.O_CT, "On-board engine gain C_T = dT/dthrottle [N per unit lever]."),
+    "thrust_model_n": (law.O_THRUST, "On-board thrust at the measured power [N]."),
+}
+_DIAG_VECTORS: dict[str, tuple[int, str]] = {
+    "z1": (law.O_Z1, "Tracking errors x1 - x1d (alpha, beta, phi) [rad]."),
+    "z2": (law.O_Z2, "Rate errors x2 - x2d (p, q, r) [rad/s]."),
+    "x2d": (law.O_X2D, "Virtual control x2d (p, q, r) [rad/s]."),
+    "hedge": (law.O_HEDGE, "Pseudo-control hedge on the alpha/beta/phi prefilters [rad/s^2]."),
+    "integrators": (law.O_CHI, "Integrator states chi [rad s]."),
+    "coefficient_bias": (law.O_BIAS,
+                         "Estimated CX, CY, CZ biases (accelerometer minus model) [-]."),
+    "surface_demand_rad": (law.O_UDES,
+                           "Unclipped law output (elevator, aileron, rudder) [rad]."),
+}
+
+
+class Diagnostics:
+    """What the laws track and how well at one control step (SI, radians); read-only.
+
+    Scalars: ``alpha_ref_rad``, ``beta_ref_rad``, ``phi_ref_rad``, ``nz_ref_g``,
+    ``altitude_ref_m``, ``airspeed_ref_mps``, ``climb_rate_ref_mps``, ``heading_ref_rad``,
+    ``alpha_cmd_rad``, ``lyapunov_v1``, ``lyapunov_v2``, ``lyapunov_v1_dot``,
+    ``lyapunov_v2_dot`` (designed rates), ``lyapunov_v1_dot_model``,
+    ``lyapunov_v2_dot_model`` (along the model at the measured surfaces),
+    ``airspeed_error_mps``, ``thrust_gain_n``, ``thrust_model_n``; 3-tuples: ``z1``, ``z2``,
+    ``x2d``, ``hedge``, ``integrators``, ``coefficient_bias``, ``surface_demand_rad``.
+    References a mode does not track are NaN. Built lazily from the kernel's output vector
+    (a dataclass of 30 fields would cost more than the control law itself).
+    """
+
+    __slots__ = ("time_s", "mode", "_out")
+    time_s: float
+    mode: CustomMode
+
+    def __init__(self, time_s: float, mode: CustomMode, out: np.ndarray):
+        object.__setattr__(self, "time_s", float(time_s))
+        object.__setattr__(self, "mode", mode)
+        object.__setattr__(self, "_out", out)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError("Diagnostics is read-only")
+
+    def as_dict(self) -> dict[str, object]:
+        """All quantities by name (for telemetry and logs)."""
+        d: dict[str, object] = {"time_s": self.time_s, "mode": self.mode}
+        for name in _DIAG_SCALARS:
+            d[name] = getattr(self, name)
+        for name in _DIAG_VECTORS:
+            d[name] = getattr(self, name)
+        return d
+
+    def __repr__(self) -> str:
+        return f"Diagnostics(time_s={self.time_s!r}, mode={self.mode!r}, ...)"
+
+
+def _scalar_property(index: int, doc: str) -> property:
+    return property(lambda self: float(self._out[index]), doc=doc)
+
+
+def _vector_property(index: int, doc: str) -> property:
+    return property(lambda self: (float(self._out[index]), float(self._out[index + 1]),
+                                  float(self._out[index + 2])), doc=doc)
+
+
+for _name, (_i, _doc) in _DIAG_SCALARS.items():
+    setattr(Diagnostics, _name, _scalar_property(_i, _doc))
+for _name, (_i, _doc) in _DIAG_VECTORS.items():
+    setattr(Diagnostics, _name, _vector_property(_i, _doc))
+del _name, _i, _doc
+
+
+def nav_to_array(nav: NavState, out: np.ndarray | None = None) -> np.ndarray:
+    """The nav vector of the control kernel (layout ``law.N_*``)."""
+    a = np.empty(law.N_N) if out is None else out
+    f = nav.specific_force_b_mps2
+    a[:] = (nav.alpha_rad, nav.beta_rad, nav.airspeed_mps, nav.phi_rad, nav.theta_rad,
+            nav.psi_rad, nav.p_rps, nav.q_rps, nav.r_rps, nav.altitude_m, nav.climb_rate_mps,
+            f[0], f[1], f[2], nav.elevator_rad, nav.aileron_rad, nav.rudder_rad, nav.throttle,
+            nav.power_pct)
+    return a
+
+
+@njit(cache=True)
+def _finite_nav(a):
+    for v in a:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+class AutopilotCore:
+    """The autopilot's state machine around the compiled control step (sans-IO)."""
+
+    def __init__(self, params: ControlParams, constants: AircraftConstants | None = None):
+        self._params = params.validate()
+        self._constants = constants if constants is not None else AircraftConstants()
+        self._p = self._params.to_array()
+        self._ac = self._constants.to_array()
+        self._coef = load_morelli()
+        self._eng = load_engine()
+        self._nav_buf = np.empty(law.N_N)
+        self._mem: np.ndarray | None = None
+        self._targets = Targets()
+        self._tgt = self._targets.to_array()
+        self._last_nav: NavState | None = None
+        self._last_time: float | None = None
+        self._next_time = -math.inf
+        self._last: tuple[ActuatorCommand, Diagnostics] | None = None
+
+    # --- read-only views -------------------------------------------------------------
+    @property
+    def params(self) -> ControlParams:
+        """Active parameters."""
+        return self._params
+
+    @property
+    def constants(self) -> AircraftConstants:
+        """On-board nominal constants."""
+        return self._constants
+
+    @property
+    def targets(self) -> Targets:
+        """What the autopilot holds now."""
+        return self._targets
+
+    @property
+    def mode(self) -> CustomMode:
+        """Active mode."""
+        return self._targets.mode
+
+    @property
+    def is_reset(self) -> bool:
+        """True once :meth:`reset` has taken references from a state."""
+        return self._mem is not None
+
+    @property
+    def last_nav(self) -> NavState | None:
+        """The last state seen by :meth:`reset` or :meth:`step`."""
+        return self._last_nav
+
+    # --- lifecycle -------------------------------------------------------------------
+    def reset(self, nav: NavState, mode: CustomMode = CustomMode.ATTITUDE) -> None:
+        """Start afresh at the state ``nav`` in ``mode``: every reference from the state
+        (the present airspeed is the speed target until one is commanded)."""
+        a = nav_to_array(nav, self._nav_buf)
+        if not _finite_nav(a) or not math.isfinite(nav.time_s):
+            raise ValueError("reset: the navigation state has non-finite fields")
+        self._mem = law.reset_memory(self._p, self._coef, self._ac, self._eng, a)
+        speed = min(max(nav.airspeed_mps, self._params.airspeed_min_mps),
+                    self._params.airspeed_max_mps)
+        base = replace(Targets(), airspeed_mps=speed)
+        self._set_targets(entry_targets(CustomMode(mode), nav, base, self._params))
+        self._last_nav = nav
+        self._last_time = None
+        self._next_time = -math.inf
+        self._last = None
+
+    def step(self, nav: NavState) -> tuple[ActuatorCommand, Diagnostics]:
+        """Run the laws on the frame ``nav`` (at the control rate, on ``nav.time_s``).
+
+        The first call resets the core if :meth:`reset` was not called; a frame earlier than
+        the last step (the plant was restarted) resets it in the current mode; a frame before
+        the next control instant returns the held command; a frame with non-finite fields
+        holds the last command (or the measured surfaces).
+        """
+        if self._mem is None:
+            self.reset(nav)
+        t = nav.time_s
+        if self._last_time is not None and t < self._last_time:
+            self.reset(nav, self._targets.mode)
+        period = self._params.dt_s
+        if self._last is not None and t < self._next_time - 1e-9 * period:
+            return self._last
+        a = nav_to_array(nav, self._nav_buf)
+        if not _finite_nav(a) or not math.isfinite(t):
+            return self._hold(nav)
+        dt = period if self._last_time is None else t - self._last_time
+        dt = min(max(dt, 0.0), MAX_STEP_PERIODS * period)
+        assert self._mem is not None
+        self._mem, out = law.control_step(self._p, self._coef, self._ac, self._eng, self._mem,
+                                          a, self._tgt, dt)
+        self._last_time = t
+        # next control instant on the period grid through the last step
+        self._next_time = t + period
+        self._last_nav = nav
+        cmd = ActuatorCommand(float(out[law.O_DE]), float(out[law.O_DA]), float(out[law.O_DR]),
+                              float(out[law.O_THR]))
+        diag = self._diagnostics(t, out)
+        self._last = (cmd, diag)
+        return self._last
+
+    def _hold(self, nav: NavState) -> tuple[ActuatorCommand, Diagnostics]:
+        if self._last is not None:
+            return self._last
+        cmd = ActuatorCommand(_finite_or(nav.elevator_rad), _finite_or(nav.aileron_rad),
+                              _finite_or(nav.rudder_rad), _finite_or(nav.throttle, 0.5))
+        out = np.full(law.O_N, math.nan)
+        return cmd, self._diagnostics(nav.time_s, out)
+
+    def _diagnostics(self, t: float, out: np.ndarray) -> Diagnostics:
+        return Diagnostics(t, self._targets.mode, out)
+
+    # --- state changes, for autopilot.commands.handle only ------------------------------
+    def _set_targets(self, targets: Targets) -> None:
+        self._targets = targets
+        self._tgt = targets.to_array()
+
+    def _enter_mode(self, mode: CustomMode) -> None:
+        """Switch to ``mode`` bumplessly at the last state seen (caller checked guards)."""
+        nav = self._last_nav
+        if nav is None or self._mem is None:
+            raise RuntimeError("enter_mode before reset")
+        a = nav_to_array(nav, self._nav_buf)
+        self._mem = law.enter_mode(self._p, self._coef, self._ac, self._eng, self._mem, a)
+        self._set_targets(entry_targets(mode, nav, self._targets, self._params))
+
+    def _set_params(self, params: ControlParams) -> None:
+        """Adopt new (validated) parameters; the controller memory is kept."""
+        self._params = params.validate()
+        self._p = self._params.to_array()
+
+    def _set_lateral(self, lateral: LateralMode) -> None:
+        self._set_targets(replace(self._targets, lateral=lateral))
+
+
+def _finite_or(x: float, default: float = 0.0) -> float:
+    return float(x) if math.isfinite(x) else default

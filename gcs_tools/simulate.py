@@ -1,0 +1,410 @@
+"""The offline closed loop: plant and autopilot in one process, at full speed, through the wire.
+
+Every control period (100 Hz, ``time_usec = k * 10_000``):
+
+1. the plant publishes its frame (``sitl.sensors.plant_frame``), encoded exactly as the UDP
+   plant sends it (``sitl.link.encode_plant_frame``), decoded by the autopilot's decoder
+   (``PlantFrameDecoder``) into the ``NavState`` the laws see: float32 rounding included;
+2. the scenario commands due (``at_s <= t``) go through THE command handler
+   (``autopilot.commands.handle``), the path MAVLink commands take; a refused command stops
+   the run with the handler's reason;
+3. ``AutopilotCore.step(nav)``; the command is encoded as HIL_ACTUATOR_CONTROLS and decoded
+   by the plant's ``ActuatorDecoder`` into the controls the plant applies;
+4. the plant advances two RK4 steps of ``DEFAULT_PLANT_DT_S`` with those controls held.
+
+Only the sockets are missing, so a lockstep UDP run of the same scenario reproduces this run
+bit for bit. The record is taken at the control rate from the TRUE plant state (the measured
+columns) and from the autopilot's diagnostics (the ``*_ref`` columns: the filtered references
+the laws track). Metric definitions: :mod:`gcs_tools.metrics`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs_tools.metrics import StepSpec, experiment_metrics
+from gcs_tools.scenario import CommandStep, Scenario, ScenarioError, resolve_alpha
+
+CONTROL_PERIOD_USEC = 10_000
+"""Control period [us] (100 Hz)."""
+PLANT_STEPS_PER_PERIOD = 2
+"""RK4 steps per control period (``DEFAULT_PLANT_DT_S`` = 5 ms)."""
+MIN_AIRSPEED_MPS = 30.0
+"""Below this the flight has diverged (the aerodynamic model is meaningless) [m/s]."""
+
+_R2D = 180.0 / math.pi
+_G0 = 9.80665
+
+COLUMNS: tuple[str, ...] = (
+    "t_s", "mode", "alpha_deg", "alpha_ref_deg", "beta_deg", "beta_ref_deg", "phi_deg",
+    "phi_ref_deg", "theta_deg", "psi_deg", "p_deg_s", "q_deg_s", "r_deg_s", "airspeed_mps",
+    "airspeed_ref_mps", "altitude_m", "altitude_ref_m", "climb_rate_mps", "climb_rate_ref_mps",
+    "nz_g", "nz_ref_g", "elevator_deg", "aileron_deg", "rudder_deg", "throttle", "lef_deg",
+    "elevator_cmd_deg", "aileron_cmd_deg", "rudder_cmd_deg", "throttle_cmd", "power_pct",
+    "mach", "lyapunov_v1", "lyapunov_v2", "alpha_cmd_deg",
+)
+"""CSV columns (measured from the plant, ``*_ref`` from the autopilot's diagnostics,
+``*_cmd`` what the autopilot sent before the plant's decoder clamped it)."""
+_NUMERIC = tuple(c for c in COLUMNS if c != "mode")
+_COL = {c: i for i, c in enumerate(_NUMERIC)}
+
+_DIAG_COLUMNS: tuple[tuple[int, str, float], ...] = tuple(
+    (_COL[col], name, scale) for col, name, scale in (
+        ("alpha_ref_deg", "alpha_ref_rad", _R2D), ("beta_ref_deg", "beta_ref_rad", _R2D),
+        ("phi_ref_deg", "phi_ref_rad", _R2D), ("alpha_cmd_deg", "alpha_cmd_rad", _R2D),
+        ("airspeed_ref_mps", "airspeed_ref_mps", 1.0), ("altitude_ref_m", "altitude_ref_m", 1.0),
+        ("climb_rate_ref_mps", "climb_rate_ref_mps", 1.0), ("nz_ref_g", "nz_ref_g", 1.0),
+        ("lyapunov_v1", "lyapunov_v1", 1.0), ("lyapunov_v2", "lyapunov_v2", 1.0)))
+"""CSV column, ``autopilot.core.Diagnostics`` attribute, scale to the column's unit."""
+
+WIRE_FIELDS: tuple[str, ...] = ("p_rps", "q_rps", "r_rps", "north_m", "east_m", "altitude_m")
+"""NavState fields recorded as the autopilot received them (float32 on the wire)."""
+
+FIGURE_NAMES = ("attitude.png", "load_factor.png", "altitude.png", "airspeed.png",
+                "surfaces.png")
+
+
+class SimulationError(RuntimeError):
+    """The run stopped: a refused command or a diverged flight. ``result`` holds the record
+    up to the failure (``None`` if nothing was flown)."""
+
+    def __init__(self, message: str, result: SimulationResult | None = None):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass(frozen=True)
+class AppliedCommand:
+    """One typed command sent to the handler and its answer."""
+
+    index: int
+    """Scenario entry."""
+    time_s: float
+    """Simulation time it was applied at [s]."""
+    command: str
+    """``repr`` of the typed command."""
+    result: str
+    """Handler result name."""
+    reason: str
+    """Handler reason text."""
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """The in-memory record of a run."""
+
+    scenario: Scenario
+    """What was flown."""
+    trim: dict[str, float]
+    """Trim summary (``TrimResult.summary()``)."""
+    columns: dict[str, np.ndarray]
+    """Numeric columns at the control rate (``COLUMNS`` without ``mode``)."""
+    modes: list[str]
+    """Mode name per row."""
+    wire: dict[str, np.ndarray]
+    """``WIRE_FIELDS`` as the autopilot decoded them, per row."""
+    applied: list[AppliedCommand]
+    """Every command the handler answered."""
+    steps: list[StepSpec]
+    """Target changes the metrics evaluate."""
+    metrics: dict[str, Any] = field(default_factory=dict)
+    """:func:`gcs_tools.metrics.experiment_metrics` of the record plus run information."""
+    completed: bool = True
+    """False for the partial record of a stopped run."""
+
+    @property
+    def rows(self) -> int:
+        """Number of recorded control steps."""
+        return len(self.modes)
+
+
+def _commands_of(step: CommandStep, index: int, alpha_trim_deg: float) -> list[Any]:
+    """The typed handler commands of a scenario entry, mode first."""
+    from autopilot import commands as ac
+    from autopilot.protocol import CustomMode
+
+    out: list[Any] = []
+    if step.mode is not None:
+        out.append(ac.SetMode(int(CustomMode[step.mode])))
+    alpha = resolve_alpha(step, alpha_trim_deg, index)
+    if step.nz_g is not None:
+        out.append(ac.SetLoadFactor(step.nz_g, step.roll_deg))
+    elif alpha is not None or step.beta_deg is not None or step.roll_deg is not None:
+        out.append(ac.SetAttitudeTarget(alpha, step.beta_deg, step.roll_deg))
+    if step.altitude_m is not None:
+        out.append(ac.SetAltitude(step.altitude_m, step.climb_rate_mps))
+    if step.airspeed_mps is not None:
+        out.append(ac.SetAirspeed(step.airspeed_mps))
+    if step.heading_deg is not None:
+        out.append(ac.SetHeading(step.heading_deg))
+    return out
+
+
+def _target_changes(step: CommandStep, index: int, t_s: float, alpha: float | None,
+                    before: Any, after: Any) -> list[StepSpec]:
+    """Target changes (before -> after the handler) of the variables the entry names."""
+    specs = []
+    named = (("alpha", alpha, "alpha_rad", _R2D), ("beta", step.beta_deg, "beta_rad", _R2D),
+             ("roll", step.roll_deg, "roll_rad", _R2D), ("nz", step.nz_g, "nz_g", 1.0),
+             ("altitude", step.altitude_m, "altitude_m", 1.0),
+             ("airspeed", step.airspeed_mps, "airspeed_mps", 1.0))
+    for var, value, attr, scale in named:
+        if value is None:
+            continue
+        same_mode = before.mode == after.mode
+        previous = getattr(before, attr) * scale if same_mode else math.nan
+        if abs(previous - value) <= 1e-9 * max(1.0, abs(value)):
+            continue  # re-commanding the held target (up to deg/rad rounding) is not a step
+        rate = after.climb_rate_mps if var == "altitude" else math.nan
+        specs.append(StepSpec(index, var, t_s, float(value), rate, previous))
+    return specs
+
+
+def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
+    """Fly ``scenario`` from its trim; raises :class:`SimulationError` (refused command,
+    divergence) or :class:`ScenarioError` (trim impossible, alpha offset out of range)."""
+    from autopilot import commands as ac
+    from autopilot.control.params import ControlParams
+    from autopilot.core import AutopilotCore
+    from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls
+    from autopilot.nav import NavState
+    from sitl.link import MESSAGES_PER_FRAME, ActuatorDecoder, ActuatorFrame, encode_plant_frame
+    from sitl.mass import MassProperties
+    from sitl.plant import (
+        DEFAULT_PLANT_DT_S,
+        Y_ALPHA,
+        Y_ALT,
+        Y_BETA,
+        Y_CLIMB,
+        Y_FZ,
+        Y_MACH,
+        Y_PHI,
+        Y_PSI,
+        Y_THETA,
+        Y_VT,
+        PlantConfig,
+        build_params,
+        plant_advance,
+        plant_outputs,
+    )
+    from sitl.sensors import plant_frame
+    from sitl.trim import TrimError, TrimTarget, trim
+
+    config = PlantConfig(aero=scenario.aircraft.aero,
+                         mass=MassProperties(x_cg=scenario.aircraft.xcg))
+    params = build_params(config)
+    try:
+        tr = trim(TrimTarget(scenario.trim.altitude_m, scenario.trim.airspeed_mps), config,
+                  params)
+    except TrimError as e:
+        raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}") from None
+    alpha_trim_deg = tr.alpha_rad * _R2D
+    # resolve every entry before flying: a bad alpha offset is refused up front
+    plans = [(i, c, resolve_alpha(c, alpha_trim_deg, i), _commands_of(c, i, alpha_trim_deg))
+             for i, c in enumerate(scenario.commands)]
+    x = np.array(tr.state, dtype=float)
+    u = np.array(tr.controls, dtype=float)
+    n_rows = int(round(scenario.duration_s * 1e6 / CONTROL_PERIOD_USEC)) + 1
+    data = np.full((n_rows, len(_NUMERIC)), math.nan)
+    wire = np.full((n_rows, len(WIRE_FIELDS)), math.nan)
+    modes: list[str] = []
+    applied: list[AppliedCommand] = []
+    specs: list[StepSpec] = []
+    nav_decoder = PlantFrameDecoder()
+    act_decoder = ActuatorDecoder()
+    core = AutopilotCore(ControlParams())
+    plant_seq = 0
+    ap_seq = 0
+    next_plan = 0
+
+    def result(rows: int, completed: bool) -> SimulationResult:
+        cols = {c: data[:rows, j].copy() for c, j in _COL.items()}
+        w = {f: wire[:rows, j].copy() for j, f in enumerate(WIRE_FIELDS)}
+        r = SimulationResult(scenario, dict(tr.summary()), cols, list(modes), w, list(applied),
+                             list(specs), completed=completed)
+        if rows >= 2:
+            r.metrics.update(experiment_metrics(cols, specs, scenario.trim.altitude_m))
+        r.metrics.update(_run_info(r, alpha_trim_deg))
+        return r
+
+    bar = None
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_rows, desc=scenario.name, unit="step", unit_scale=True, leave=False)
+    try:
+        for k in range(n_rows):
+            time_usec = k * CONTROL_PERIOD_USEC
+            t_s = time_usec / 1e6
+            y = plant_outputs(x, u, params)
+            why = _diverged(x, y[Y_VT], y[Y_ALT])
+            if why is not None:
+                raise SimulationError(f"{scenario.name}: flight diverged at t = {t_s:.2f} s: "
+                                      f"{why}", result(k, False))
+            frame = plant_frame(time_usec, x, u, params)
+            try:
+                datagram = encode_plant_frame(frame, plant_seq)
+            except OverflowError as e:
+                raise SimulationError(f"{scenario.name}: flight diverged at t = {t_s:.2f} s: "
+                                      f"{e}", result(k, False)) from None
+            plant_seq = (plant_seq + MESSAGES_PER_FRAME) & 0xFF
+            navs = [e for e in nav_decoder.feed(datagram) if isinstance(e, NavState)]
+            if len(navs) != 1:
+                raise SimulationError(f"{scenario.name}: plant frame at t = {t_s:.2f} s did not "
+                                      f"decode: {nav_decoder.stats}", result(k, False))
+            nav = navs[0]
+            if k == 0:
+                core.reset(nav)
+            while next_plan < len(plans) and round(plans[next_plan][1].at_s * 1e6) <= time_usec:
+                i, step, alpha, cmds = plans[next_plan]
+                before = core.targets
+                for cmd in cmds:
+                    res = ac.handle(core, cmd)
+                    applied.append(AppliedCommand(i, t_s, repr(cmd), res.result.name,
+                                                  res.reason))
+                    if not res.accepted:
+                        raise SimulationError(
+                            f"{scenario.name}: commands[{i}] at t = {t_s:.2f} s: {cmd!r} "
+                            f"refused ({res.result.name}): {res.reason}", result(k, False))
+                specs.extend(_target_changes(step, i, t_s, alpha, before, core.targets))
+                next_plan += 1
+            cmd_out, diag = core.step(nav)
+            if diag.time_s != nav.time_s:  # a held command would break the 100 Hz loop
+                raise SimulationError(f"{scenario.name}: the autopilot did not run its law at "
+                                      f"t = {t_s:.2f} s (held the {diag.time_s:.2f} s command)",
+                                      result(k, False))
+            actuator = encode_actuator_controls(nav_time_usec_of(nav), cmd_out.elevator_rad,
+                                                cmd_out.aileron_rad, cmd_out.rudder_rad,
+                                                cmd_out.throttle, ap_seq)
+            ap_seq = (ap_seq + 1) & 0xFF
+            frames = [e for e in act_decoder.feed(actuator) if isinstance(e, ActuatorFrame)]
+            if len(frames) != 1 or frames[0].time_usec != time_usec:
+                raise SimulationError(f"{scenario.name}: actuator frame at t = {t_s:.2f} s was "
+                                      f"dropped: {act_decoder.stats}", result(k, False))
+            af = frames[0]
+            row = data[k]
+            row[_COL["t_s"]] = t_s
+            row[_COL["alpha_deg"]] = y[Y_ALPHA] * _R2D
+            row[_COL["beta_deg"]] = y[Y_BETA] * _R2D
+            row[_COL["phi_deg"]] = y[Y_PHI] * _R2D
+            row[_COL["theta_deg"]] = y[Y_THETA] * _R2D
+            row[_COL["psi_deg"]] = y[Y_PSI] * _R2D
+            row[_COL["p_deg_s"]] = x[10] * _R2D
+            row[_COL["q_deg_s"]] = x[11] * _R2D
+            row[_COL["r_deg_s"]] = x[12] * _R2D
+            row[_COL["airspeed_mps"]] = y[Y_VT]
+            row[_COL["altitude_m"]] = y[Y_ALT]
+            row[_COL["climb_rate_mps"]] = y[Y_CLIMB]
+            row[_COL["nz_g"]] = -y[Y_FZ] / _G0
+            row[_COL["elevator_deg"]] = x[14] * _R2D
+            row[_COL["aileron_deg"]] = x[15] * _R2D
+            row[_COL["rudder_deg"]] = x[16] * _R2D
+            row[_COL["lef_deg"]] = x[17] * _R2D
+            row[_COL["throttle"]] = min(max(u[0], 0.0), 1.0)
+            row[_COL["power_pct"]] = x[13]
+            row[_COL["mach"]] = y[Y_MACH]
+            for j, name, scale in _DIAG_COLUMNS:
+                row[j] = getattr(diag, name) * scale
+            row[_COL["elevator_cmd_deg"]] = cmd_out.elevator_rad * _R2D
+            row[_COL["aileron_cmd_deg"]] = cmd_out.aileron_rad * _R2D
+            row[_COL["rudder_cmd_deg"]] = cmd_out.rudder_rad * _R2D
+            row[_COL["throttle_cmd"]] = cmd_out.throttle
+            for j, f in enumerate(WIRE_FIELDS):
+                wire[k, j] = getattr(nav, f)
+            modes.append(diag.mode.name)
+            u = np.array([af.throttle, af.elevator_rad, af.aileron_rad, af.rudder_rad])
+            if k + 1 < n_rows:
+                x = plant_advance(x, u, DEFAULT_PLANT_DT_S, PLANT_STEPS_PER_PERIOD, params)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return result(n_rows, True)
+
+
+def nav_time_usec_of(nav: Any) -> int:
+    """The plant's ``time_usec`` the NavState came from (the actuator frame answers it)."""
+    from autopilot.mavlink.codec import nav_time_usec
+
+    return nav_time_usec(nav)
+
+
+def _diverged(x: np.ndarray, airspeed_mps: float, altitude_m: float) -> str | None:
+    if not np.all(np.isfinite(x)):
+        return "non-finite plant state"
+    if airspeed_mps < MIN_AIRSPEED_MPS:
+        return f"airspeed {airspeed_mps:.1f} m/s below {MIN_AIRSPEED_MPS:g} m/s"
+    if altitude_m < 0.0:
+        return f"altitude {altitude_m:.1f} m below sea level"
+    return None
+
+
+def _run_info(r: SimulationResult, alpha_trim_deg: float) -> dict[str, Any]:
+    s = r.scenario
+    return {
+        "scenario": s.name,
+        "aircraft": s.aircraft.model_dump(),
+        "trim_condition": s.trim.model_dump(),
+        "trim": {k: _json_float(v) for k, v in r.trim.items()},
+        "alpha_trim_deg": alpha_trim_deg,
+        "duration_s": s.duration_s,
+        "rows": r.rows,
+        "completed": r.completed,
+        "commands": [{"index": a.index, "time_s": a.time_s, "command": a.command,
+                      "result": a.result, "reason": a.reason} for a in r.applied],
+    }
+
+
+def _json_float(v: Any) -> Any:
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    return v
+
+
+def _json_clean(o: Any) -> Any:
+    if isinstance(o, dict):
+        return {k: _json_clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_json_clean(v) for v in o]
+    return _json_float(o)
+
+
+def write_csv(result: SimulationResult, path: Path) -> None:
+    """``timeseries.csv``: one row per control step, floats in shortest round-trip form."""
+    cols = [result.columns[c].tolist() for c in _NUMERIC]
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(COLUMNS)
+        mode_at = COLUMNS.index("mode")
+        for k in range(result.rows):
+            row = [repr(col[k]) for col in cols]
+            row.insert(mode_at, result.modes[k])
+            w.writerow(row)
+
+
+def write_outputs(result: SimulationResult, out_dir: str | Path) -> Path:
+    """Write ``timeseries.csv``, ``metrics.json`` and the PNG figures into ``out_dir``."""
+    from gcs_tools.figures import write_figures
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(result, out / "timeseries.csv")
+    with (out / "metrics.json").open("w", encoding="utf-8") as f:
+        json.dump(_json_clean(result.metrics), f, indent=2, allow_nan=False)
+        f.write("\n")
+    if result.rows >= 2:
+        write_figures(result, out)
+    return out
