@@ -38,7 +38,7 @@ def _simulate(args: argparse.Namespace) -> int:
             out = write_outputs(e.result, args.out)
             print(f"partial record ({e.result.rows} rows) written to {out}", file=sys.stderr)
         return EXIT_FAILED
-    out = write_outputs(result, args.out)
+    out = write_outputs(result, args.out, figures=not args.no_figures)
     print(f"{scenario.name}: {result.rows} steps ({scenario.duration_s:g} s) -> {out}")
     return EXIT_OK
 
@@ -50,6 +50,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", type=Path, help="scenario YAML file")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="CSV and metrics only")
     p.set_defaults(func=_simulate)
 
 

@@ -395,8 +395,9 @@ def write_csv(result: SimulationResult, path: Path) -> None:
             w.writerow(row)
 
 
-def write_outputs(result: SimulationResult, out_dir: str | Path) -> Path:
-    """Write ``timeseries.csv``, ``metrics.json`` and the PNG figures into ``out_dir``."""
+def write_outputs(result: SimulationResult, out_dir: str | Path, figures: bool = True) -> Path:
+    """Write ``timeseries.csv``, ``metrics.json`` and (unless ``figures`` is False) the PNG
+    figures into ``out_dir``."""
     from gcs_tools.figures import write_figures
 
     out = Path(out_dir)
@@ -405,6 +406,6 @@ def write_outputs(result: SimulationResult, out_dir: str | Path) -> Path:
     with (out / "metrics.json").open("w", encoding="utf-8") as f:
         json.dump(_json_clean(result.metrics), f, indent=2, allow_nan=False)
         f.write("\n")
-    if result.rows >= 2:
+    if figures and result.rows >= 2:
         write_figures(result, out)
     return out
