@@ -4,7 +4,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean system-deps
+
+# Debian packages: the Vulkan CPU driver lets the Rerun viewer render recordings to PNG
+# headlessly (f16-gcs snapshot). Installed when missing and we may (root with apt-get);
+# without them everything else works and snapshot says what is missing.
+APT_PACKAGES := mesa-vulkan-drivers libvulkan1
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -14,10 +19,19 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-demo: $(STAMP)
+system-deps:
+	@if command -v dpkg >/dev/null && ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	      --no-install-recommends $(APT_PACKAGES)) >/dev/null \
+	      || echo "warning: could not install $(APT_PACKAGES) (snapshot rendering off)"; \
+	  else echo "note: install $(APT_PACKAGES) for headless snapshots (needs root)"; fi; \
+	fi
+
+demo: $(STAMP) system-deps
 	$(BIN)/python -m gcs_tools.demo --out out/demo
 
-test: $(STAMP)
+test: $(STAMP) system-deps
 	$(BIN)/ruff check sitl autopilot gcs_tools tests benchmarks
 	$(BIN)/python -m pytest -q
 

@@ -4,6 +4,8 @@ Subcommands:
 - ``simulate SCENARIO.yaml --out DIR``: fly a scenario offline (plant and autopilot in one
   process, through the MAVLink codec) and write ``timeseries.csv``, ``metrics.json`` and
   figures.
+- ``record --connect HOST:PORT --out FILE.rrd [--tlog FILE.tlog] [--serve|--spawn]``: be a
+  ground station of a running autopilot and record its telemetry to Rerun (and a tlog).
 
 Each subcommand is a ``_add_<name>(subparsers)`` that registers its parser and sets
 ``func``, a ``(args) -> int`` handler: adding one is a function and a line in ``_parser``.
@@ -54,10 +56,51 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_simulate)
 
 
+def _record(args: argparse.Namespace) -> int:
+    from gcs_tools.tlog import record_udp
+
+    connect = args.connect.removeprefix("udpout:").removeprefix("udp:")
+    if args.out is None and args.tlog is None and not (args.serve or args.spawn):
+        print("f16-gcs record: nothing to record to: give --out, --tlog, --serve or --spawn",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    open_kwargs: dict[str, object] = {}
+    if args.serve:
+        open_kwargs.update(serve=True, grpc_port=args.grpc_port, web_port=args.web_port)
+    if args.spawn:
+        open_kwargs["spawn"] = True
+    try:
+        stats = record_udp(connect, args.out, args.tlog, duration_s=args.duration_s,
+                           **open_kwargs)
+    except (OSError, ValueError) as e:
+        print(f"f16-gcs record: {e}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"recorded: {stats}")
+    return EXIT_OK
+
+
+def _add_record(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("record", help="record a live autopilot's telemetry to Rerun / tlog",
+                       description="Connect to an autopilot as a ground station (UDP, sends "
+                       "heartbeats to HOST:PORT) and record its telemetry on simulation time.")
+    p.add_argument("--connect", required=True,
+                   help="autopilot endpoint HOST:PORT (or udpout:HOST:PORT)")
+    p.add_argument("--out", type=Path, default=None, help=".rrd file written as it flies")
+    p.add_argument("--tlog", type=Path, default=None, help="MAVLink .tlog beside the .rrd")
+    p.add_argument("--serve", action="store_true", help="serve gRPC for remote viewers")
+    p.add_argument("--spawn", action="store_true", help="spawn a local Rerun viewer")
+    p.add_argument("--grpc-port", type=int, default=9876, help="gRPC port with --serve")
+    p.add_argument("--web-port", type=int, default=None, help="web viewer port with --serve")
+    p.add_argument("--duration-s", type=float, default=None,
+                   help="stop after this much wall time (default: until SIGINT/SIGTERM)")
+    p.set_defaults(func=_record)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="f16-gcs", description="F-16 SITL ground station.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_simulate(sub)
+    _add_record(sub)
     return parser
 
 
