@@ -36,6 +36,8 @@ from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 from typing import Any
 
+import numpy as np
+
 from autopilot.control.params import PARAM_TABLE, ControlParams
 from autopilot.core import AutopilotCore
 from autopilot.modes import (
@@ -166,16 +168,10 @@ def _number(name: str, value: Any, optional: bool = False) -> float | None:
         if optional:
             return None
         raise _Invalid(f"{name}: a value is required")
+    if isinstance(value, (np.integer, np.floating)):
+        value = value.item()  # numpy scalars are fine
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            import numpy as np  # numpy scalars are fine
-
-            if isinstance(value, np.generic) and np.issubdtype(type(value), np.number):
-                value = value.item()
-            else:
-                raise TypeError
-        except TypeError:
-            raise _Invalid(f"{name}: not a number ({type(value).__name__})") from None
+        raise _Invalid(f"{name}: not a number ({type(value).__name__})")
     if isinstance(value, complex):
         raise _Invalid(f"{name}: not a real number")
     try:

@@ -16,7 +16,9 @@ Typical use::
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from types import MappingProxyType
 
 import numpy as np
 from numba import njit
@@ -47,7 +49,7 @@ class ActuatorCommand:
     """Throttle lever [0..1]."""
 
 
-_DIAG_SCALARS: dict[str, tuple[int, str]] = {
+_DIAG_SCALARS: Mapping[str, tuple[int, str]] = MappingProxyType({
     "alpha_ref_rad": (law.O_ALPHA_REF, "Prefiltered alpha reference x1d[0] [rad]."),
     "beta_ref_rad": (law.O_BETA_REF, "Prefiltered beta reference [rad]."),
     "phi_ref_rad": (law.O_PHI_REF, "Prefiltered roll reference [rad]."),
@@ -71,8 +73,8 @@ _DIAG_SCALARS: dict[str, tuple[int, str]] = {
     "airspeed_error_mps": (law.O_ZV, "z_V = V - V_d [m/s]."),
     "thrust_gain_n": (law.O_CT, "On-board engine gain C_T = dT/dthrottle [N per unit lever]."),
     "thrust_model_n": (law.O_THRUST, "On-board thrust at the measured power [N]."),
-}
-_DIAG_VECTORS: dict[str, tuple[int, str]] = {
+})
+_DIAG_VECTORS: Mapping[str, tuple[int, str]] = MappingProxyType({
     "z1": (law.O_Z1, "Tracking errors x1 - x1d (alpha, beta, phi) [rad]."),
     "z2": (law.O_Z2, "Rate errors x2 - x2d (p, q, r) [rad/s]."),
     "x2d": (law.O_X2D, "Virtual control x2d (p, q, r) [rad/s]."),
@@ -82,7 +84,7 @@ _DIAG_VECTORS: dict[str, tuple[int, str]] = {
                          "Estimated CX, CY, CZ biases (accelerometer minus model) [-]."),
     "surface_demand_rad": (law.O_UDES,
                            "Unclipped law output (elevator, aileron, rudder) [rad]."),
-}
+})
 
 
 class Diagnostics:
@@ -235,6 +237,8 @@ class AutopilotCore:
         holds the last command (or the measured surfaces).
         """
         if self._mem is None:
+            if not _finite_nav(nav_to_array(nav, self._nav_buf)) or not math.isfinite(nav.time_s):
+                return self._hold(nav)
             self.reset(nav)
         t = nav.time_s
         if self._last_time is not None and t < self._last_time:

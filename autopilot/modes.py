@@ -17,8 +17,10 @@ surface commands continue from where they are.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from enum import IntEnum
+from types import MappingProxyType
 
 import numpy as np
 
@@ -32,11 +34,11 @@ ACTIVE_MODES: tuple[CustomMode, ...] = (CustomMode.ATTITUDE, CustomMode.PILOT,
                                         CustomMode.AUTOPILOT)
 """Modes these laws can fly."""
 
-TRANSITIONS: dict[CustomMode, frozenset[CustomMode]] = {
+TRANSITIONS: Mapping[CustomMode, frozenset[CustomMode]] = MappingProxyType({
     CustomMode.ATTITUDE: frozenset({CustomMode.PILOT, CustomMode.AUTOPILOT}),
     CustomMode.PILOT: frozenset({CustomMode.ATTITUDE, CustomMode.AUTOPILOT}),
     CustomMode.AUTOPILOT: frozenset({CustomMode.ATTITUDE, CustomMode.PILOT}),
-}
+})
 """Allowed mode changes (each subject to :func:`guard`). Re-selecting the current mode is a
 no-op (accepted, references kept). MISSION appears nowhere: it is unsupported."""
 
@@ -137,7 +139,7 @@ def stopping_altitude(altitude_m: float, climb_rate_mps: float, params: ControlP
     then braking at ``BRAKE_FRACTION`` of it (``autopilot.control.prefilter``)."""
     acc = params.alt_acc_max
     rate = params.climb_rate_default_mps if climb_rate_cmd_mps is None else climb_rate_cmd_mps
-    v0 = min(abs(climb_rate_mps), params.climb_rate_max_mps)
+    v0 = abs(climb_rate_mps)
     if v0 > rate:
         d = (v0 * v0 - rate * rate) / (2.0 * acc) + rate * rate / (2.0 * BRAKE_FRACTION * acc)
     else:

@@ -238,6 +238,11 @@ def test_steps_on_the_simulation_clock(trimmed):
     assert d3.time_s == 0.0 and core.mode == CustomMode.ATTITUDE
     c4, _ = core.step(replace(nav, time_s=0.02, alpha_rad=math.nan))  # bad frame: held
     assert c4 is c3
+    # a bad very first frame does not crash either: the measured surfaces are held
+    fresh = AutopilotCore(ControlParams())
+    c5, d5 = fresh.step(replace(nav, airspeed_mps=math.inf))
+    assert not fresh.is_reset and c5.elevator_rad == nav.elevator_rad
+    assert math.isnan(d5.alpha_ref_rad)
 
 
 # ---------------------------------------------------------------------------------------

@@ -59,6 +59,9 @@ from autopilot.onboard_model import (
     morelli_rate_derivatives,
 )
 
+COS_THETA_MIN = math.cos(80.0 * math.pi / 180.0)
+"""Floor on cos(theta) in the roll kinematics of the design model."""
+
 
 @njit(cache=True)
 def solve3(a, y):
@@ -104,7 +107,9 @@ def design_x1(c, ac, alpha, beta, phi, theta, airspeed, rho, thrust, u0, bias):
     sp, cp = math.sin(phi), math.cos(phi)
     st, ct = math.sin(theta), math.cos(theta)
     tb = sb / cb
-    tt = st / ct
+    # tan(theta) of the roll kinematics, bounded at 80 deg (Assumption 3 keeps |theta| below
+    # pi/2; the bound keeps G1 finite if the aircraft goes through the vertical anyway)
+    tt = st / max(ct, COS_THETA_MIN)
     f1 = np.zeros(3)
     # alpha row: (-sin a X + cos a Z)/(m V cos b) + gravity (exact S&L wind-axis form)
     f1[0] = (-sa * fx + ca * fz) / (m * v * cb) + g / (v * cb) * (ca * cp * ct + sa * st)

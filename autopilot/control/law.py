@@ -10,9 +10,13 @@ Order inside a step (all at the nav time t_k, then advanced to t_k + dt):
     ``b = lowpass(C_measured - C_model)`` with C_measured from the accelerometer;
  2. airspeed prefilter (hedged against throttle saturation) and throttle law (Eq. 30);
  3. outer longitudinal loop of the mode -> alpha command (ATTITUDE: the target; PILOT:
-    prefiltered n_z -> C_Z inversion; AUTOPILOT: altitude -> flight path -> n_z ->
-    inversion), lateral commands (roll target or heading hold, beta 0 outside ATTITUDE);
- 4. hedge ``H G1 g2 (u_cmd(k-1) - u_measured(k))`` and the alpha/beta/phi prefilters;
+    prefiltered n_z -> C_Z inversion; AUTOPILOT: altitude -> flight path -> n_z (limited
+    to the AUTOPILOT band) -> inversion), lateral commands (roll target or heading hold,
+    beta 0 outside ATTITUDE);
+ 4. hedge ``H G1 g2 (u_cmd(k-1) - u_measured(k))`` (bounded at 3x each reference's
+    acceleration limit) and the alpha/beta/phi prefilters; after a mode entry the last
+    fed-forward reference acceleration is handed over as a decaying offset; beyond
+    |theta| = 80 deg the roll reference follows the aircraft (Assumption 3);
  5. backstepping law; surface commands clipped to the position limits (the hedge, not the
     clip, is what keeps the loop consistent with the limits);
  6. integrators ``chi += dt z1`` on axes whose error is inside the integration zone and
@@ -36,6 +40,8 @@ from autopilot.control.params import (
     P_ALT_MAX,
     P_ALT_MIN,
     P_ALT_PF,
+    P_AP_NZ_MAX,
+    P_AP_NZ_MIN,
     P_BANK_MAX,
     P_BETA_MAX,
     P_BETA_PF,
@@ -143,6 +149,11 @@ O_THRUST = 41
 O_X2D = 42  # 42..44
 O_N = 45
 
+HEDGE_MAX_FACTOR = 3.0
+"""The hedge on each x1 reference is bounded by this multiple of its acceleration limit."""
+COS_THETA_GUARD = math.cos(80.0 * math.pi / 180.0)
+"""Beyond |theta| = 80 deg the roll reference is slaved to the aircraft."""
+
 # Which surface serves which x1 axis (alpha: elevator, beta: rudder, phi: aileron).
 _AXIS_SURFACE = (0, 2, 1)
 
@@ -204,21 +215,17 @@ def enter_mode(P, c, ac, eng, mem_in, nav):
                        thrust, u0, bias)
     x1 = (nav[N_ALPHA], nav[N_BETA], nav[N_PHI])
     x2 = (nav[N_P], nav[N_Q], nav[N_R])
-    lo = (P[P_ALPHA_MIN], -P[P_BETA_MAX], -P[P_ROLL_MAX])
-    hi = (P[P_ALPHA_MAX], P[P_BETA_MAX], P[P_ROLL_MAX])
-    pf = (P_ALPHA_PF, P_BETA_PF, P_PHI_PF)
     slot = (M_ALPHA, M_BETA, M_PHI)
     for i in range(3):
         xdot = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
-        vd = xdot + P[P_KI + i] * mem[M_CHI + i]
-        rate = P[pf[i] + 2]
-        mem[slot[i]] = min(max(x1[i], lo[i]), hi[i])
-        mem[slot[i] + 1] = min(max(vd, -rate), rate)
+        # at the state even beyond the prefilter's limits: it returns within them smoothly
+        mem[slot[i]] = x1[i]
+        mem[slot[i] + 1] = xdot + P[P_KI + i] * mem[M_CHI + i]
     nz = -nav[N_FZ] / ac[AC_G]
     mem[M_NZ] = min(max(nz, P[P_NZ_MIN]), P[P_NZ_MAX])
     mem[M_NZ + 1] = 0.0
     mem[M_ALT] = nav[N_ALT]
-    mem[M_ALT + 1] = min(max(nav[N_HDOT], -P[P_CLIMB_MAX]), P[P_CLIMB_MAX])
+    mem[M_ALT + 1] = nav[N_HDOT]  # beyond the rate limit it decays at the acc. limit
     mem[M_ALPHA_INV] = nav[N_ALPHA]
     mem[M_ENTRY] = 1.0
     return mem
@@ -297,7 +304,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
             nz_d, gamma_d, _, z_h = altitude_law(alt, nav[N_HDOT], v, phi, h_d, h_d_dot,
                                                  h_d_ddot, P[P_KH], P[P_KGAMMA],
                                                  P[P_CLIMB_MAX], g)
-            nz_d = min(max(nz_d, P[P_NZ_MIN]), P[P_NZ_MAX])
+            nz_d = min(max(nz_d, P[P_AP_NZ_MIN]), P[P_AP_NZ_MAX])
             mem[M_NZ] = nz_d  # the n_z prefilter follows, for a bumpless PILOT entry
             mem[M_NZ + 1] = 0.0
             out[O_ALT_REF] = h_d
@@ -333,6 +340,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     hedge = np.empty(3)
     for i in range(3):
         hedge[i] = P[P_HEDGE + i] * (g1[i, 0] * w[0] + g1[i, 1] * w[1] + g1[i, 2] * w[2])
+    near_vertical = math.cos(theta) < COS_THETA_GUARD
     cmd = (alpha_cmd, beta_cmd, phi_cmd)
     lo = (P[P_ALPHA_MIN], -P[P_BETA_MAX], -P[P_ROLL_MAX])
     hi = (P[P_ALPHA_MAX], P[P_BETA_MAX], P[P_ROLL_MAX])
@@ -345,6 +353,23 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     decay = math.exp(-dt / max(P[P_XFER_TAU], 1e-6))
     for i in range(3):
         o = pf[i]
+        # pseudo-control hedging, bounded: beyond a few times the reference's own acceleration
+        # limit the deficit is saturation, which the hedge cannot usefully absorb
+        hmax = HEDGE_MAX_FACTOR * P[o + 3]
+        hedge[i] = min(max(hedge[i], -hmax), hmax)
+        if i == 2 and near_vertical:
+            # near the vertical the roll angle is ill-defined (Assumption 3, Eq. 7): the roll
+            # reference follows the aircraft passively (z1_phi = 0, no reference acceleration)
+            # until |theta| < 80 deg, then returns to the target within its limits
+            phi_dot = f1[2] + g1[2, 0] * x2[0] + g1[2, 1] * x2[1] + g1[2, 2] * x2[2]
+            x1d[2] = phi
+            x1d_dot[2] = phi_dot
+            x1d_ddot[2] = 0.0
+            mem[M_PHI] = phi
+            mem[M_PHI + 1] = phi_dot
+            mem[M_APREV + 2] = 0.0
+            mem[M_XFER + 2] = 0.0
+            continue
         if entry:
             a_new = prefilter_accel(mem[slot[i]], mem[slot[i] + 1], cmd[i], P[o], P[o + 1],
                                     lo[i], hi[i], P[o + 2], P[o + 3])

@@ -90,11 +90,14 @@ def altitude_law(altitude, climb_rate, airspeed, phi, h_d, h_d_dot, h_d_ddot, k_
     z_h = altitude - h_d
     hc = h_d_dot - k_h * z_h
     hc_dot = h_d_ddot - k_h * (climb_rate - h_d_dot)
-    if hc > climb_max:
-        hc = climb_max
+    # the corrective climb rate is limited, but never below the reference's own rate (an
+    # entry at a climb rate beyond the limit decays through the prefilter, not a step)
+    lim = max(climb_max, abs(h_d_dot))
+    if hc > lim:
+        hc = lim
         hc_dot = 0.0
-    elif hc < -climb_max:
-        hc = -climb_max
+    elif hc < -lim:
+        hc = -lim
         hc_dot = 0.0
     s = min(max(hc / v, -0.9), 0.9)
     gamma_d = math.asin(s)

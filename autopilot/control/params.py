@@ -8,7 +8,9 @@ k_H = 1.5, k_V = 0.9 and the ERRATA prototype's prefilters, hedging and bias est
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from types import MappingProxyType
 
 import numpy as np
 
@@ -52,7 +54,7 @@ class ControlParams:
     """Time step of the central difference that gives x2d_dot along the model flow [s]."""
 
     # --- reference prefilters (second order, magnitude/rate/acceleration limits) -------
-    alpha_omega: float = 5.0
+    alpha_omega: float = 5.5
     """Alpha prefilter natural frequency [rad/s]."""
     alpha_zeta: float = 1.0
     """Alpha prefilter damping ratio [-]."""
@@ -88,7 +90,7 @@ class ControlParams:
     """Altitude prefilter natural frequency [rad/s]."""
     alt_zeta: float = 1.0
     """Altitude prefilter damping ratio [-]."""
-    alt_acc_max: float = 2.5
+    alt_acc_max: float = 4.0
     """Altitude reference acceleration limit (its rate limit is the commanded climb rate)
     [m/s^2]."""
     speed_omega: float = 0.6
@@ -135,6 +137,10 @@ class ControlParams:
     """Lowest load-factor reference [g]."""
     nz_max_g: float = 9.0
     """Highest load-factor reference [g]."""
+    autopilot_nz_min_g: float = -0.5
+    """Lowest load factor the AUTOPILOT altitude loop may demand [g]."""
+    autopilot_nz_max_g: float = 3.0
+    """Highest load factor the AUTOPILOT altitude loop may demand [g]."""
     climb_rate_default_mps: float = 20.0
     """Climb/descent rate used when an altitude command gives none [m/s]."""
     climb_rate_max_mps: float = 60.0
@@ -197,6 +203,10 @@ class ControlParams:
             raise ValueError("alpha_max_rad: must be in (5 deg, 40 deg] (Morelli fit box)")
         if not self.nz_min_g < 1.0 < self.nz_max_g:
             raise ValueError("nz_min_g: the load-factor range must contain 1 g")
+        if not self.nz_min_g <= self.autopilot_nz_min_g < 1.0 < self.autopilot_nz_max_g \
+                <= self.nz_max_g:
+            raise ValueError("autopilot_nz_min_g: the AUTOPILOT load-factor range must "
+                             "contain 1 g and lie within nz_min_g..nz_max_g")
         if self.roll_max_rad > 89.0 * _D or self.bank_max_rad > self.roll_max_rad:
             raise ValueError("bank_max_rad: must be <= roll_max_rad <= 89 deg")
         if self.beta_max_rad > 20.0 * _D:
@@ -260,6 +270,8 @@ P_ROLL_MAX = _P_INDEX["roll_max_rad"]
 P_BANK_MAX = _P_INDEX["bank_max_rad"]
 P_NZ_MIN = _P_INDEX["nz_min_g"]
 P_NZ_MAX = _P_INDEX["nz_max_g"]
+P_AP_NZ_MIN = _P_INDEX["autopilot_nz_min_g"]
+P_AP_NZ_MAX = _P_INDEX["autopilot_nz_max_g"]
 P_CLIMB_MAX = _P_INDEX["climb_rate_max_mps"]
 P_ALT_MIN = _P_INDEX["altitude_min_m"]
 P_ALT_MAX = _P_INDEX["altitude_max_m"]
@@ -287,7 +299,7 @@ def _p(field_name: str, lo: float, hi: float, unit: str) -> ParamSpec:
     return ParamSpec(field_name, lo, hi, unit)
 
 
-PARAM_TABLE: dict[str, ParamSpec] = {
+PARAM_TABLE: Mapping[str, ParamSpec] = MappingProxyType({
     # name (<= 16 chars, MAVLink PARAM_ID)  -> field, min, max, unit
     "CTL_RATE_HZ": _p("control_rate_hz", 50.0, 400.0, "Hz"),
     "BS_K1": _p("k1", 0.5, 20.0, "1/s"),
@@ -341,6 +353,8 @@ PARAM_TABLE: dict[str, ParamSpec] = {
     "LIM_BANK": _p("bank_max_rad", 1.0 * _D, 89.0 * _D, "rad"),
     "LIM_NZ_MIN": _p("nz_min_g", -5.0, 0.9, "g"),
     "LIM_NZ_MAX": _p("nz_max_g", 1.1, 9.5, "g"),
+    "LIM_AP_NZ_MIN": _p("autopilot_nz_min_g", -5.0, 0.9, "g"),
+    "LIM_AP_NZ_MAX": _p("autopilot_nz_max_g", 1.1, 9.5, "g"),
     "LIM_CLIMB_DEF": _p("climb_rate_default_mps", 0.1, 150.0, "m/s"),
     "LIM_CLIMB": _p("climb_rate_max_mps", 0.1, 150.0, "m/s"),
     "LIM_ALT_MIN": _p("altitude_min_m", 0.0, 20000.0, "m"),
@@ -349,5 +363,5 @@ PARAM_TABLE: dict[str, ParamSpec] = {
     "LIM_SPD_MAX": _p("airspeed_max_mps", 100.0, 600.0, "m/s"),
     "LIM_THR_MIN": _p("throttle_min", 0.0, 0.99, "-"),
     "LIM_THR_MAX": _p("throttle_max", 0.01, 1.0, "-"),
-}
+})
 """MAVLink parameter names -> ControlParams fields with the accepted range (field units)."""

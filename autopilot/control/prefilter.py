@@ -7,7 +7,7 @@ derivatives to come from the filter, never from differencing steps. The filter i
     v_cmd  = sign(e) min( R, omega/(2 zeta) |e|, sqrt(2 c_b A |e|) ),   e = sat_M(r) - x,
 
 which is exactly ``x_ddot = omega^2 (r - x) - 2 zeta omega x_dot`` while no limit binds. The
-square-root branch (c_b = 0.8) brakes within the acceleration limit, with the branch's own
+square-root branch (c_b = 0.9) brakes within the acceleration limit, with the branch's own
 deceleration fed forward, so a large step with a small acceleration limit (the altitude
 ramp: 500 m at 20 m/s with 2.5 m/s^2, where a linear rate command would overshoot by ~70 m)
 arrives without overshoot.
@@ -30,7 +30,7 @@ import math
 
 from numba import njit
 
-BRAKE_FRACTION = 0.8
+BRAKE_FRACTION = 0.9
 """Share of the acceleration limit the square-root braking branch plans with [-]."""
 
 
@@ -63,9 +63,9 @@ def prefilter_step(x, v, r, hedge, dt, n_sub, omega, zeta, lo, hi, rate_max, acc
     end. ``lo``/``hi`` are the magnitude limits, ``rate_max`` [units/s], ``acc_max``
     [units/s^2], ``hedge`` [units/s^2] is subtracted from the state's acceleration only;
     ``a_offset`` [units/s^2] is added to both (the decaying acceleration handed over at a
-    mode switch, see ``law``). A state whose rate exceeds ``rate_max`` (re-initialised at a
-    fast-moving aircraft, or a lowered limit) returns within it at the acceleration limit
-    rather than jumping.
+    mode switch, see ``law``). A state outside its rate or magnitude limits (re-initialised at
+    an aircraft beyond them, or a lowered limit) returns within them at the acceleration
+    limit rather than jumping.
     """
     x0 = x
     v0 = v
@@ -85,13 +85,18 @@ def prefilter_step(x, v, r, hedge, dt, n_sub, omega, zeta, lo, hi, rate_max, acc
             a = 0.0  # outside the rate limit: never speed up
         xn = x + v * h + 0.5 * a * h * h
         vn = v + a * h
-        # magnitude limit: stop at the bound (possible only through the hedge)
-        if xn > hi:
-            xn = hi
-            vn = min(vn, 0.0)
-        elif xn < lo:
-            xn = lo
-            vn = max(vn, 0.0)
+        if lo <= x <= hi:
+            # magnitude limit: stop at the bound (possible only through the hedge)
+            if xn > hi:
+                xn = hi
+                vn = min(vn, 0.0)
+            elif xn < lo:
+                xn = lo
+                vn = max(vn, 0.0)
+        elif (x > hi and vn > 0.0) or (x < lo and vn < 0.0):
+            # started outside (re-initialised at an aircraft beyond the limit): only return
+            xn = x
+            vn = 0.0
         x = xn
         v = vn
     return x0, v0, a_out, x, v
