@@ -1,4 +1,4 @@
-"""``f16-sitl``: trim the plant, fly it open loop, and (later) serve it over MAVLink."""
+"""``f16-sitl``: trim the plant, fly it open loop, and serve it over MAVLink (lockstep UDP)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from autopilot.protocol import SIM_PORT
 from sitl.mass import MassProperties
 from sitl.plant import AERO_MODELS, PlantConfig
 
@@ -51,6 +52,43 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from autopilot.protocol import INSTANCE_PORT_STEP
+    from sitl.app import ServeConfig, parse_address, run
+    from sitl.clock import PacingConfig, parse_speed
+    from sitl.plant import DEFAULT_PLANT_DT_S, build_params, plant_advance
+    from sitl.server import PlantServer, ServerConfig
+    from sitl.trim import TrimTarget, trim
+
+    if args.instance < 0:
+        raise ValueError(f"--instance must be >= 0, got {args.instance}")
+    shift = INSTANCE_PORT_STEP * args.instance
+    server_config = ServerConfig(
+        pacing=PacingConfig(speed=parse_speed(args.speed)),
+        peer_timeout_s=args.peer_timeout_s,
+        republish_interval_s=args.republish_s,
+        duration_s=args.duration_s,
+        initial_peer=parse_address(args.peer, shift) if args.peer else None,
+    )
+    config = ServeConfig(listen=parse_address(args.listen, shift), server=server_config,
+                         status_interval_s=args.status_interval_s, quiet=args.quiet)
+    plant = _config(args)
+    params = build_params(plant)
+    target = TrimTarget(args.altitude_m, args.airspeed_mps, args.gamma_deg, args.turn_rate_deg_s)
+    result = trim(target, plant, params)
+    x0, u0 = result.state.copy(), np.asarray(result.controls, dtype=float).copy()
+    plant_advance(x0.copy(), u0, DEFAULT_PLANT_DT_S, 1, params)  # load the compiled code now
+    if not args.quiet:
+        s = result.summary()
+        print(f"f16-sitl: trimmed {args.aero} at {args.altitude_m:g} m, "
+              f"{args.airspeed_mps:g} m/s, x_cg {args.xcg:g}: alpha {s['alpha_deg']:.4f} deg, "
+              f"elevator {s['elevator_deg']:.4f} deg, throttle {s['throttle']:.4f}",
+              file=sys.stderr, flush=True)
+    return run(config, lambda now: PlantServer(server_config, params, x0, u0, now))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="f16-sitl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -62,6 +100,33 @@ def build_parser() -> argparse.ArgumentParser:
     _add_condition(p_fly)
     p_fly.add_argument("--duration-s", type=float, default=60.0, help="flight time [s]")
     p_fly.set_defaults(func=_cmd_fly)
+    p_serve = sub.add_parser("serve", help="trim, then serve the plant over MAVLink/UDP in "
+                             "lockstep with an autopilot")
+    _add_condition(p_serve)
+    p_serve.add_argument("--listen", default=f"127.0.0.1:{SIM_PORT}",
+                         help=f"HOST:PORT the autopilot sends to (127.0.0.1:{SIM_PORT}; "
+                         "port 0 picks a free one, printed as 'listening on HOST:PORT')")
+    p_serve.add_argument("--peer", default=None, metavar="HOST:PORT",
+                         help="publish the first sample there before any autopilot has spoken "
+                         "(otherwise only to addresses that send a MAVLink frame, e.g. a "
+                         "HEARTBEAT)")
+    p_serve.add_argument("--speed", default="1",
+                         help="pacing against the wall clock: 1 = real time, N = N times "
+                         "faster, max = unpaced (lockstep always; the trajectory is the same)")
+    p_serve.add_argument("--instance", type=int, default=0,
+                         help="shift every port by 10 * I (0)")
+    p_serve.add_argument("--duration-s", type=float, default=None,
+                         help="stop after this much simulation time [s] (default: run until "
+                         "SIGINT/SIGTERM)")
+    p_serve.add_argument("--peer-timeout-s", type=float, default=1.0,
+                         help="wall time without a valid reply before the peer is lost (1.0)")
+    p_serve.add_argument("--republish-s", type=float, default=0.5,
+                         help="re-send an unanswered sample this often, wall time (0.5)")
+    p_serve.add_argument("--status-interval-s", type=float, default=1.0,
+                         help="status line period on stderr, wall time; 0 disables (1.0)")
+    p_serve.add_argument("--quiet", action="store_true",
+                         help="no periodic status or peer notices on stderr")
+    p_serve.set_defaults(func=_cmd_serve)
     return parser
 
 

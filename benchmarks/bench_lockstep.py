@@ -1,0 +1,299 @@
+"""Lockstep over UDP loopback: bare pymavlink ping-pong vs ``f16-sitl serve`` with a peer.
+
+    python benchmarks/bench_lockstep.py [--quick] [--runs R] [--steps N] [--pin same|split]
+                                        [--peer-cmd "f16-autopilot ... {host}:{port}"]
+
+(a) two processes, pymavlink's generated ``MAVLink`` class on both sides, no plant:
+    HIL_STATE_QUATERNION one way (object + ``pack``), HIL_ACTUATOR_CONTROLS back,
+    ``parse_buffer`` (which decodes) at each end; exchanges per second.
+(b) ``f16-sitl serve --speed max`` for N control steps against a peer: by default the
+    test-style peer in this process (``autopilot.mavlink.codec`` fast path, answers every
+    sample with the controls it reads back from the frame, i.e. the trim); with ``--peer-cmd``
+    any command (the real autopilot later) started with ``{host}``/``{port}`` replaced by the
+    plant's address -- then the figure is the plant's own ``mean_steps/s``. Control steps per
+    second, and the ratio (b)/(a) (goal >= 0.7).
+(c) ``--speed 1``: wall interval between consecutive plant frames at the built-in peer
+    (p50 / p99 / max) and the drift of sim time against wall time.
+
+Medians of R runs, (a) and (b) interleaved so that a drifting machine biases neither; the
+ratio is the median of the per-pair ratios. ``--pin same`` puts both processes of each pair
+on CPU 0, ``--pin split`` on CPUs 0 and 1 (default: wherever the scheduler puts them). On a
+small VM the placement dominates: a wake-up across cores costs ~100 us, on one core a
+context switch. Figures for this machine, not test assertions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import shlex
+import socket
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+HOST = "127.0.0.1"
+_LISTEN_RE = re.compile(r"listening on ([\d.]+):(\d+)")
+_MEAN_RE = re.compile(r"mean_steps/s=([\d.]+)")
+
+
+# -- (a) bare pymavlink ping-pong ----------------------------------------------------------
+
+_PIN: dict[str, tuple[set[int], set[int]]] = {"same": ({0}, {0}), "split": ({0}, {1})}
+
+
+def _popen(cmd: list[str], cpus: set[int] | None, **kw: Any) -> subprocess.Popen[str]:
+    """Start a child, pinned to ``cpus`` when given."""
+    if cpus is not None:
+        kw["preexec_fn"] = lambda: os.sched_setaffinity(0, cpus)
+    return subprocess.Popen(cmd, text=True, **kw)
+
+
+def _pong(port: int) -> int:
+    """Child process: answer every HIL_STATE_QUATERNION with HIL_ACTUATOR_CONTROLS."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((HOST, port))
+    rx = mavlink.MAVLink(None)
+    tx = mavlink.MAVLink(None, 1, 1)
+    controls = [0.01, -0.02, 0.0, 0.3] + [0.0] * 12
+    print("ready", flush=True)
+    while True:
+        data, addr = sock.recvfrom(65536)
+        if data == b"quit":
+            return 0
+        for m in rx.parse_buffer(data) or ():
+            if m.get_msgId() == mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:
+                out = mavlink.MAVLink_hil_actuator_controls_message(
+                    m.time_usec, controls, 161, 0).pack(tx)
+                sock.sendto(out, addr)
+
+
+def bench_pymavlink(n: int, cpus: set[int] | None = None) -> float:
+    """Exchanges per second of the bare pymavlink ping-pong (two processes; the child on
+    ``cpus``)."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind((HOST, 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    child = _popen([sys.executable, __file__, "--_pong", str(port)], cpus,
+                   stdout=subprocess.PIPE)
+    try:
+        assert child.stdout is not None and child.stdout.readline().strip() == "ready"
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind((HOST, 0))
+        sock.settimeout(5.0)
+        rx = mavlink.MAVLink(None)
+        tx = mavlink.MAVLink(None, 1, 51)
+        q = [0.999, 0.01, 0.03, 0.02]
+        t0 = 0.0
+        for i in range(n + 50):  # 50 warm-up exchanges
+            if i == 50:
+                t0 = time.perf_counter()
+            t_us = i * 10_000
+            msg = mavlink.MAVLink_hil_state_quaternion_message(
+                t_us, q, 0.01, -0.02, 0.003, 473_000_000, 85_000_000, 4_500_000,
+                17_000, 100, -50, 17_500, 17_500, 30, -20, 980)
+            sock.sendto(msg.pack(tx), (HOST, port))
+            while True:
+                data, _ = sock.recvfrom(65536)
+                msgs = rx.parse_buffer(data) or []
+                if any(m.get_msgId() == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
+                       and m.time_usec == t_us for m in msgs):
+                    break
+        rate = n / (time.perf_counter() - t0)
+        sock.sendto(b"quit", (HOST, port))
+        sock.close()
+    finally:
+        try:
+            child.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            child.kill()
+    return rate
+
+
+# -- the plant process and the built-in (test-style) peer -----------------------------------
+
+class Plant:
+    """``f16-sitl serve`` as a subprocess; stderr collected by a thread."""
+
+    def __init__(self, *args: str, cpus: set[int] | None = None) -> None:
+        cmd = [sys.executable, "-m", "sitl.cli", "serve", "--altitude-m", "4500",
+               "--airspeed-mps", "175", "--xcg", "0.35", "--listen", f"{HOST}:0", *args]
+        self.proc = _popen(cmd, cpus, stderr=subprocess.PIPE, cwd=ROOT)
+        self.lines: list[str] = []
+        self._port: int | None = None
+        self._ready = threading.Event()
+        threading.Thread(target=self._read, daemon=True).start()
+        if not self._ready.wait(60.0) or self._port is None:
+            self.proc.kill()
+            raise RuntimeError("plant did not start:\n" + "".join(self.lines))
+
+    def _read(self) -> None:
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:
+            self.lines.append(line)
+            m = _LISTEN_RE.search(line)
+            if m and self._port is None:
+                self._port = int(m.group(2))
+                self._ready.set()
+        self._ready.set()
+
+    @property
+    def addr(self) -> tuple[str, int]:
+        assert self._port is not None
+        return (HOST, self._port)
+
+    def wait(self, timeout: float = 30.0) -> int:
+        rc = self.proc.wait(timeout)
+        time.sleep(0.05)  # let the reader thread take the last lines
+        return rc
+
+    def final_rate(self) -> float:
+        for line in reversed(self.lines):
+            m = _MEAN_RE.search(line)
+            if m:
+                return float(m.group(1))
+        return math.nan
+
+
+def trim_peer(sock: socket.socket, plant: tuple[str, int], stop_at_us: int,
+              arrivals: list[float] | None = None) -> tuple[int, float, float]:
+    """Answer every new plant sample with the controls it reports (the trim) until the sample
+    at ``stop_at_us``: (samples answered, wall time of the first and of the last sample)."""
+    from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls, nav_time_usec
+    from autopilot.nav import NavState
+
+    dec = PlantFrameDecoder()
+    hello = encode_actuator_controls(2**63, 0.0, 0.0, 0.0, 0.0, 0)  # stale: a hello
+    sock.sendto(hello, plant)
+    seq, n, last_t = 0, 0, -1
+    t_first = t_last = 0.0
+    clock = time.perf_counter
+    while True:
+        data, addr = sock.recvfrom(65536)
+        now = clock()
+        for ev in dec.feed(data):
+            if not isinstance(ev, NavState):
+                continue
+            t = nav_time_usec(ev)
+            if t <= last_t:
+                continue  # a re-sent sample (already answered)
+            if n == 0:
+                t_first = now
+            last_t, t_last = t, now
+            if arrivals is not None:
+                arrivals.append(now)
+            if t >= stop_at_us:
+                return n, t_first, t_last
+            sock.sendto(encode_actuator_controls(t, ev.elevator_rad, ev.aileron_rad,
+                                                 ev.rudder_rad, ev.throttle, seq), addr)
+            seq = (seq + 1) & 0xFF
+            n += 1
+
+
+def bench_plant(steps: int, peer_cmd: str | None, cpus: set[int] | None = None) -> float:
+    """Control steps per second of ``serve --speed max`` (on ``cpus``) for ``steps`` steps."""
+    duration = f"{steps * 0.01:.2f}"
+    plant = Plant("--speed", "max", "--duration-s", duration, "--quiet", cpus=cpus)
+    if peer_cmd is not None:
+        host, port = plant.addr
+        cmd = shlex.split(peer_cmd.format(host=host, port=port))
+        peer = subprocess.Popen(cmd)  # the external peer runs wherever it is put
+        try:
+            plant.wait(timeout=600)
+        finally:
+            peer.terminate()
+            peer.wait(10)
+        return plant.final_rate()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((HOST, 0))
+    sock.settimeout(10.0)
+    try:
+        n, t_first, t_last = trim_peer(sock, plant.addr, steps * 10_000)
+    finally:
+        sock.close()
+    plant.wait()
+    return n / (t_last - t_first)
+
+
+def bench_jitter(seconds: float, cpus: set[int] | None = None) -> dict[str, float]:
+    """Wall intervals between frames at ``--speed 1`` (built-in peer) [ms]."""
+    plant = Plant("--speed", "1", "--duration-s", f"{seconds:g}", "--quiet", cpus=cpus)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((HOST, 0))
+    sock.settimeout(10.0)
+    arrivals: list[float] = []
+    try:
+        n, t_first, t_last = trim_peer(sock, plant.addr, round(seconds * 1e6), arrivals)
+    finally:
+        sock.close()
+    plant.wait()
+    iv = sorted((b - a) * 1e3 for a, b in zip(arrivals, arrivals[1:], strict=False))
+
+    def pct(p: float) -> float:
+        return iv[min(len(iv) - 1, int(round(p / 100.0 * (len(iv) - 1))))]
+
+    return {"frames": len(arrivals), "p50_ms": pct(50), "p99_ms": pct(99), "max_ms": iv[-1],
+            "min_ms": iv[0], "sim_s": seconds, "wall_s": t_last - t_first,
+            "drift_ms": ((t_last - t_first) - n * 0.01) * 1e3}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps and runs")
+    ap.add_argument("--runs", type=int, default=None, help="runs per figure (5; quick 3)")
+    ap.add_argument("--steps", type=int, default=None, help="steps per run (5000; quick 2000)")
+    ap.add_argument("--peer-cmd", default=None,
+                    help="peer command for (b), {host} and {port} replaced by the plant's "
+                    "address (default: the built-in trim peer)")
+    ap.add_argument("--jitter-s", type=float, default=None, help="(c) duration (5; quick 2)")
+    ap.add_argument("--pin", choices=sorted(_PIN), default=None,
+                    help="CPU placement of the two processes (default: not pinned)")
+    ap.add_argument("--_pong", type=int, default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args._pong is not None:
+        return _pong(args._pong)
+    runs = args.runs or (3 if args.quick else 5)
+    steps = args.steps or (2000 if args.quick else 5000)
+    jitter_s = args.jitter_s or (2.0 if args.quick else 5.0)
+    me, child = _PIN[args.pin] if args.pin else (None, None)
+    if me is not None:
+        os.sched_setaffinity(0, me)
+    print(f"lockstep over UDP loopback, {os.cpu_count()} CPUs, placement "
+          f"{args.pin or 'unpinned'}, median of {runs} runs, {steps} exchanges each",
+          flush=True)
+    a: list[float] = []
+    b: list[float] = []
+    for _ in range(runs):
+        a.append(bench_pymavlink(steps, child))
+        b.append(bench_plant(steps, args.peer_cmd, child))
+    ratios = [y / x for x, y in zip(a, b, strict=True)]
+    print(f"(a) bare pymavlink HIL_STATE_QUATERNION <-> HIL_ACTUATOR_CONTROLS: "
+          f"{statistics.median(a):8.0f} exchanges/s  (runs: {', '.join(f'{x:.0f}' for x in a)})")
+    who = "built-in trim peer" if args.peer_cmd is None else f"peer {args.peer_cmd!r}"
+    print(f"(b) f16-sitl serve --speed max, {who}: {statistics.median(b):8.0f} steps/s  "
+          f"(runs: {', '.join(f'{x:.0f}' for x in b)})")
+    print(f"    ratio (b)/(a) = {statistics.median(ratios):.2f}  (goal >= 0.7; pairs: "
+          f"{', '.join(f'{r:.2f}' for r in ratios)})")
+    j: dict[str, Any] = bench_jitter(jitter_s, child)
+    print(f"(c) --speed 1, {j['frames']} frames over {j['sim_s']:g} s sim: frame interval "
+          f"p50 {j['p50_ms']:.3f} ms, p99 {j['p99_ms']:.3f} ms, max {j['max_ms']:.3f} ms, "
+          f"min {j['min_ms']:.3f} ms; wall {j['wall_s']:.3f} s, drift {j['drift_ms']:+.1f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

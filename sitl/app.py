@@ -1,0 +1,263 @@
+"""``f16-sitl serve``: the thin asyncio adapter around ``sitl.server.PlantServer``.
+
+One non-blocking UDP socket bound to the listen address, watched with ``loop.add_reader``;
+every received datagram goes to the server, every datagram the server queues goes out of the
+same socket; one timer wakes the server at its next deadline; another prints the status line.
+SIGINT and SIGTERM stop the loop cleanly (exit 0, final status line). All decisions
+(lockstep, pacing, peer handling) are the server's.
+
+Two measured choices (``benchmarks/bench_lockstep.py``):
+
+- ``add_reader`` + ``recvfrom``/``sendto`` on the socket rather than
+  ``create_datagram_endpoint``: a loopback echo through asyncio's datagram transport ran at
+  ~27 k exchanges/s against ~45 k/s this way (blocking sockets: ~63 k/s), i.e. ~15 us saved
+  per lockstep step.
+- a ``select()`` selector rather than epoll: epoll's timeout is whole milliseconds rounded
+  up, which put 0.5-2.7 ms of lateness on every paced sample at ``--speed 1`` (frame interval
+  p1..p99 8.1..11.3 ms); ``select()`` has microsecond timeouts (9.85..10.18 ms) and, with
+  one socket, costs no more.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import selectors
+import signal
+import socket
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TextIO
+
+from sitl.server import Address, PlantDiverged, PlantServer, ServerConfig, format_address
+
+__all__ = ["ServeConfig", "new_event_loop", "open_socket", "parse_address", "run", "serve"]
+
+PROG = "f16-sitl"
+MAX_DATAGRAM = 65_535
+DRAIN_LIMIT = 256
+"""Datagrams read per readiness callback at most (timers run between batches in a flood)."""
+
+
+def parse_address(text: str, port_shift: int = 0) -> tuple[str, int]:
+    """``HOST:PORT`` (``[v6]:PORT``) -> ``(host, port + port_shift)``; port 0 stays 0
+    (ephemeral). Raises ``ValueError`` with the reason."""
+    host, sep, port_s = text.rpartition(":")
+    if not sep or not host:
+        raise ValueError(f"address must be HOST:PORT, got {text!r}")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    try:
+        port = int(port_s)
+    except ValueError:
+        raise ValueError(f"port must be an integer in {text!r}") from None
+    if port != 0:
+        port += port_shift
+    if not 0 <= port <= 65535:
+        raise ValueError(f"port {port} of {text!r} (instance shift {port_shift}) outside 0..65535")
+    return host, port
+
+
+@dataclass(frozen=True)
+class ServeConfig:
+    """The served process: where it listens and how it reports."""
+
+    listen: tuple[str, int]
+    """Local address of the plant's socket; port 0 picks a free one."""
+    server: ServerConfig
+    """Lockstep, pacing and peer handling."""
+    status_interval_s: float = 1.0
+    """Period of the status line on stderr [s, wall clock]; <= 0 disables it."""
+    quiet: bool = False
+    """No periodic status line and no peer notices (the listening line, errors and the final
+    status line are still printed)."""
+
+
+def open_socket(listen: tuple[str, int]) -> socket.socket:
+    """A non-blocking UDP socket bound to ``listen`` (no SO_REUSEADDR: a taken port fails).
+
+    Raises ``OSError`` (e.g. EADDRINUSE) from ``bind``.
+    """
+    host, port = listen
+    infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+    family, _, _, _, sockaddr = infos[0]
+    sock = socket.socket(family, socket.SOCK_DGRAM)
+    try:
+        sock.bind(sockaddr)
+        sock.setblocking(False)
+    except BaseException:
+        sock.close()
+        raise
+    return sock
+
+
+class _Runner:
+    """Wires one PlantServer to one socket and the loop's timers."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, server: PlantServer,
+                 sock: socket.socket, config: ServeConfig, err: TextIO) -> None:
+        self.loop = loop
+        self.server = server
+        self.sock = sock
+        self.config = config
+        self.err = err
+        self.stopped: asyncio.Future[None] = loop.create_future()
+        self.socket_errors = 0
+        self.failure: BaseException | None = None
+        self._timer: asyncio.TimerHandle | None = None
+        self._timer_when = 0.0
+        self._status: asyncio.TimerHandle | None = None
+
+    # -- socket and timer callbacks -------------------------------------------------------
+
+    def on_readable(self) -> None:
+        recvfrom = self.sock.recvfrom
+        server = self.server
+        time = self.loop.time
+        for _ in range(DRAIN_LIMIT):
+            if self.stopped.done():
+                return
+            try:
+                data, addr = recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # e.g. ECONNREFUSED from an ICMP error: nothing to read
+                self.socket_errors += 1
+                continue
+            try:
+                server.on_datagram(data, addr, time())
+            except PlantDiverged as exc:
+                self._fail(exc)
+                return
+            self._flush()
+
+    def _on_timer(self) -> None:
+        self._timer = None
+        if self.stopped.done():
+            return
+        try:
+            self.server.poll(self.loop.time())
+        except PlantDiverged as exc:
+            self._fail(exc)
+            return
+        self._flush()
+
+    def _flush(self) -> None:
+        server = self.server
+        out = server.datagrams_to_send()
+        if out:
+            sendto = self.sock.sendto
+            for data, addr in out:
+                try:
+                    sendto(data, addr)
+                except OSError:  # buffer full, unreachable: the sample is re-sent later
+                    self.socket_errors += 1
+        notes = server.take_notices()
+        if notes and not self.config.quiet:
+            for note in notes:
+                self._print(note)
+        if server.done:
+            self.stop()
+            return
+        deadline = server.next_deadline()
+        if deadline is None:
+            if self._timer is not None:
+                self._timer.cancel()
+                self._timer = None
+        elif self._timer is None or deadline < self._timer_when:
+            # Re-arm only when the deadline moved earlier: a timer that fires early finds
+            # nothing to do and re-arms (cheaper than cancelling one per step at full speed).
+            if self._timer is not None:
+                self._timer.cancel()
+            self._timer_when = deadline
+            self._timer = self.loop.call_at(deadline, self._on_timer)
+
+    # -- status and shutdown --------------------------------------------------------------
+
+    def _print(self, text: str) -> None:
+        print(f"{PROG}: {text}", file=self.err, flush=True)
+
+    def _on_status(self) -> None:
+        self._print(self.server.status_line(self.loop.time()))
+        self._status = self.loop.call_later(self.config.status_interval_s, self._on_status)
+
+    def start(self) -> None:
+        self.loop.add_reader(self.sock.fileno(), self.on_readable)
+        if not self.config.quiet and self.config.status_interval_s > 0.0:
+            self._status = self.loop.call_later(self.config.status_interval_s, self._on_status)
+        self._flush()  # the first sample (to --peer) and the first timer
+
+    def _fail(self, exc: BaseException) -> None:
+        self.failure = exc
+        self.stop()
+
+    def stop(self, reason: str | None = None) -> None:
+        if reason and not self.config.quiet:
+            self._print(reason)
+        if not self.stopped.done():
+            self.stopped.set_result(None)
+
+    def close(self) -> None:
+        for h in (self._timer, self._status):
+            if h is not None:
+                h.cancel()
+        self.loop.remove_reader(self.sock.fileno())
+
+
+async def serve(config: ServeConfig, server_factory: Callable[[float], PlantServer],
+                err: TextIO = sys.stderr,
+                ready: Callable[[Address], None] | None = None) -> int:
+    """Bind ``config.listen``, create the server with ``server_factory(now)`` and serve it
+    until it is done, a signal arrives or the plant diverges.
+
+    Prints ``listening on HOST:PORT`` (the bound port) on ``err`` once bound; ``ready``, if
+    given, is called with the bound address. Returns the exit status: 0 after a signal or
+    the requested duration, 1 when the address cannot be bound or the plant diverged.
+    """
+    loop = asyncio.get_running_loop()
+    try:
+        sock = open_socket(config.listen)
+    except OSError as exc:
+        print(f"{PROG}: error: cannot listen on {format_address(config.listen)}: "
+              f"{exc.strerror or exc}", file=err, flush=True)
+        return 1
+    with sock:
+        bound = sock.getsockname()
+        print(f"{PROG}: listening on {format_address(bound)}", file=err, flush=True)
+        if ready is not None:
+            ready(bound)
+        server = server_factory(loop.time())
+        runner = _Runner(loop, server, sock, config, err)
+        installed = []
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                loop.add_signal_handler(sig, runner.stop,
+                                        f"{signal.Signals(sig).name}: stopping")
+                installed.append(sig)
+            except (NotImplementedError, RuntimeError, ValueError):  # not the main thread
+                pass
+        try:
+            runner.start()
+            await runner.stopped
+        finally:
+            for sig in installed:
+                loop.remove_signal_handler(sig)
+            runner.close()
+    status = 0
+    if runner.failure is not None:
+        print(f"{PROG}: error: {runner.failure}", file=err, flush=True)
+        status = 1
+    print(f"{PROG}: {server.status_line(loop.time(), final=True)}", file=err, flush=True)
+    return status
+
+
+def new_event_loop() -> asyncio.AbstractEventLoop:
+    """The selector loop ``serve`` runs on: ``select()`` for microsecond timer resolution
+    (see the module docstring)."""
+    return asyncio.SelectorEventLoop(selectors.SelectSelector())
+
+
+def run(config: ServeConfig, server_factory: Callable[[float], PlantServer],
+        err: TextIO = sys.stderr) -> int:
+    """:func:`serve` on a fresh :func:`new_event_loop`; returns the exit status."""
+    with asyncio.Runner(loop_factory=new_event_loop) as runner:
+        return runner.run(serve(config, server_factory, err))

@@ -1,0 +1,433 @@
+"""The plant served over the MAVLink link, sans-IO: datagrams and wall times in, datagrams out.
+
+:class:`PlantServer` owns the plant state ``x``, the applied controls ``u``, the simulation
+time (the control-step counter: ``time_us = steps * control_period_us``, never the wall clock
+or a packet count) and the peer. It does no I/O and never sleeps: the caller (``sitl.app``)
+hands it each received datagram with :meth:`PlantServer.on_datagram`, calls
+:meth:`PlantServer.poll` at :meth:`PlantServer.next_deadline`, and sends what
+:meth:`PlantServer.datagrams_to_send` returns.
+
+Lockstep. Every sample goes out as one datagram (``sitl.link.encode_plant_frame``). The plant
+advances one control period (``substeps`` RK4 steps of ``plant_dt_s`` with the controls held)
+only when a HIL_ACTUATOR_CONTROLS whose ``time_usec`` equals the last sample's arrives; its
+controls are applied over that period. The new sample is computed at once and released when
+the pacer (``sitl.clock``) says it is due.
+
+The peer is whoever sent the last valid reply. States:
+
+``waiting``  no peer yet: the current sample (the trim, time 0) is re-published every
+             ``republish_interval_s`` to the candidates: ``initial_peer`` and every address
+             that sent a valid MAVLink frame (a HEARTBEAT, a stale reply: a *hello*); a hello
+             is answered with the current sample at once.
+``live``     lockstep with ``peer``. An unanswered sample is re-sent every
+             ``republish_interval_s`` (a lost datagram); no valid reply for
+             ``peer_timeout_s`` -> ``held``. A valid reply from another address replaces the
+             peer (counted as a peer loss).
+``held``     the peer was lost: the controls are held (not applied: the plant does not
+             advance), the current sample is re-published to the old peer and to hellos, and
+             lockstep resumes with whoever answers the current sample's ``time_usec``.
+
+Both timeouts are wall-clock liveness measures and are not scaled by the speed factor: in
+lockstep no simulation time passes while the plant waits, so a peer that is slow in wall time
+is not late in simulation time. Replies with another ``time_usec`` are counted as stale and
+ignored; NaN controls and corrupt bytes are dropped and counted (``sitl.link``); nothing a
+peer sends makes the server raise.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field, fields
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+from autopilot import protocol
+from sitl.clock import Pacer, PacingConfig, format_speed
+from sitl.link import (
+    MESSAGES_PER_FRAME,
+    ActuatorDecoder,
+    ActuatorFrame,
+    Rejected,
+    RejectReason,
+    encode_plant_frame,
+)
+from sitl.plant import DEFAULT_PLANT_DT_S, plant_advance
+from sitl.sensors import plant_frame
+from sitl.units import RAD_TO_DEG
+
+__all__ = [
+    "Address",
+    "PeerState",
+    "PlantDiverged",
+    "PlantServer",
+    "ServerConfig",
+    "ServerCounters",
+    "format_address",
+]
+
+Address = tuple[Any, ...]
+"""A socket address as asyncio reports it: ``(host, port)`` for IPv4."""
+
+MAX_CANDIDATES = 8
+"""Hello addresses remembered while there is no live peer (the most recent ones)."""
+
+
+def format_address(addr: Address | None) -> str:
+    """``host:port`` (``[host]:port`` for IPv6), ``-`` for none."""
+    if addr is None:
+        return "-"
+    host, port = addr[0], addr[1]
+    return f"[{host}]:{port}" if ":" in str(host) else f"{host}:{port}"
+
+
+class PlantDiverged(RuntimeError):
+    """The plant state left the representable range (NaN, inf, beyond float32)."""
+
+
+class PeerState(StrEnum):
+    """Where the server stands with its peer (see the module docstring)."""
+
+    WAITING = "waiting"
+    LIVE = "live"
+    HELD = "held"
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """How the plant is served; wall-clock quantities are [s] of ``time.monotonic()``."""
+
+    pacing: PacingConfig = field(default_factory=PacingConfig)
+    """Speed factor and catch-up bound (``sitl.clock``)."""
+    control_period_us: int = 10_000
+    """Simulation time between samples (one lockstep exchange) [us]."""
+    plant_dt_s: float = DEFAULT_PLANT_DT_S
+    """RK4 step [s]; ``control_period_us`` must be a whole number of them."""
+    peer_timeout_s: float = 1.0
+    """No valid reply for this long (wall clock) and the peer is lost [s]."""
+    republish_interval_s: float = 0.5
+    """An unanswered sample is re-sent this often (wall clock) [s]."""
+    hello_interval_s: float = 0.05
+    """A hello from one address is answered at most this often (wall clock) [s]."""
+    duration_s: float | None = None
+    """Stop once the sample at this simulation time has been sent; None runs forever [s]."""
+    initial_peer: Address | None = None
+    """Where to publish the first sample before any peer has spoken; None: only to hellos."""
+    sysid: int = protocol.PLANT_SYSID
+    """MAVLink system id of the plant's frames."""
+    compid: int = protocol.PLANT_COMPID
+    """MAVLink component id of the plant's frames."""
+
+    def __post_init__(self) -> None:
+        if not self.control_period_us > 0:
+            raise ValueError(f"control_period_us must be positive, got {self.control_period_us}")
+        n = self.control_period_us * 1e-6 / self.plant_dt_s
+        if not (self.plant_dt_s > 0.0 and abs(n - round(n)) < 1e-9 and round(n) >= 1):
+            raise ValueError(f"control period {self.control_period_us} us is not a whole "
+                             f"number of plant steps of {self.plant_dt_s} s")
+        for name in ("peer_timeout_s", "republish_interval_s"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if not self.hello_interval_s >= 0.0:
+            raise ValueError(f"hello_interval_s must be >= 0, got {self.hello_interval_s}")
+        if self.duration_s is not None and not (self.duration_s >= 0.0
+                                                and math.isfinite(self.duration_s)):
+            raise ValueError(f"duration_s must be finite and >= 0, got {self.duration_s}")
+
+    @property
+    def substeps(self) -> int:
+        """RK4 steps per control period."""
+        return round(self.control_period_us * 1e-6 / self.plant_dt_s)
+
+
+@dataclass
+class ServerCounters:
+    """What happened on the link (one instance per server; the status line prints them)."""
+
+    steps: int = 0
+    """Control periods simulated."""
+    frames_sent: int = 0
+    """Plant datagrams sent, re-sends included."""
+    resent: int = 0
+    """Of which re-sends of an unanswered sample (re-publishing while waiting or held)."""
+    accepted: int = 0
+    """Actuator frames answering the current sample (each advanced the plant once)."""
+    clamped: int = 0
+    """Actuator frames with a control out of range (clamped by the decoder)."""
+    dropped: int = 0
+    """Actuator frames dropped for NaN controls."""
+    malformed: int = 0
+    """Datagrams holding corrupt bytes (garbage, truncated, bad CRC, ...), dropped."""
+    stale: int = 0
+    """Actuator frames whose time_usec is not the current (sent) sample's, ignored."""
+    ignored: int = 0
+    """Valid MAVLink frames that are not actuator frames (HEARTBEAT, ...)."""
+    hellos: int = 0
+    """Addresses sent the current sample because they spoke while there was no live peer."""
+    peers: int = 0
+    """Times lockstep (re)started with a peer."""
+    peer_losses: int = 0
+    """Times the peer timed out or was replaced by another address."""
+    slips: int = 0
+    """Times the pacing gave up catching up a lag beyond max_lag_s (re-anchored)."""
+
+    def as_dict(self) -> dict[str, int]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+_CORRUPT = frozenset(r for r in RejectReason if r is not RejectReason.NAN_CONTROL)
+
+
+class PlantServer:
+    """Sans-IO plant server (see the module docstring). Never raises on peer input.
+
+    ``params`` is ``sitl.plant.build_params(...)``; ``x0``/``u0`` the initial state and
+    controls (the trim); ``now`` the wall time of creation. :meth:`poll` and
+    :meth:`on_datagram` raise :class:`PlantDiverged` only when the plant itself diverged.
+    """
+
+    def __init__(self, config: ServerConfig, params: np.ndarray, x0: np.ndarray,
+                 u0: np.ndarray, now: float) -> None:
+        self.config = config
+        self._params = params
+        self._dt = config.plant_dt_s
+        self._substeps = config.substeps
+        self._period_us = config.control_period_us
+        self._duration_us = (None if config.duration_s is None
+                             else round(config.duration_s * 1e6))
+        self.x = np.array(x0, dtype=np.float64)
+        """Plant state at the current sample (``sitl.state`` layout)."""
+        self.u = np.array(u0, dtype=np.float64)
+        """Controls applied over the last period (held while there is no peer)."""
+        self.counters = ServerCounters()
+        self.decoder = ActuatorDecoder()
+        self.pacer = Pacer(config.pacing)
+        self.state = PeerState.WAITING
+        self.peer: Address | None = None
+        """Address of the live (or last) peer."""
+        self.done = False
+        """True once the sample at ``duration_s`` has been sent."""
+        self.first_step_wall: float | None = None
+        self.last_step_wall: float | None = None
+        self._seq = 0
+        self._candidates: dict[Address, float] = {}  # hello address -> last send [wall]
+        if config.initial_peer is not None:
+            self._candidates[config.initial_peer] = -math.inf
+        self._out: list[tuple[bytes, Address]] = []
+        self._notices: list[str] = []
+        self._status_wall = now
+        self._status_steps = 0
+        self._frame = self._encode()
+        self._sent = False  # the current sample has gone out at least once
+        self._sent_at = now  # first send of the current sample [wall]
+        self._last_send = -math.inf
+        self.poll(now)
+
+    # -- queries ---------------------------------------------------------------------------
+
+    @property
+    def time_us(self) -> int:
+        """Simulation time of the current sample [us]."""
+        return self.counters.steps * self._period_us
+
+    def datagrams_to_send(self) -> list[tuple[bytes, Address]]:
+        """Datagrams queued since the last call, with their destinations (drains the queue)."""
+        out, self._out = self._out, []
+        return out
+
+    def take_notices(self) -> list[str]:
+        """Human-readable events since the last call (peer found, lost, replaced)."""
+        out, self._notices = self._notices, []
+        return out
+
+    def next_deadline(self) -> float | None:
+        """Wall time at which :meth:`poll` has work next (None: only input can change
+        anything). After :meth:`poll` or :meth:`on_datagram` at ``now`` it is later than
+        ``now``."""
+        if self.done:
+            return None
+        if not self._sent:
+            return self.pacer.due_at(self.time_us)
+        deadline = self._last_send + self.config.republish_interval_s
+        if self.state is PeerState.LIVE:
+            deadline = min(deadline, self._sent_at + self.config.peer_timeout_s)
+        return deadline
+
+    def due(self, now: float) -> bool:
+        """True when :meth:`poll` at ``now`` has something to do."""
+        d = self.next_deadline()
+        return d is not None and d <= now
+
+    # -- input -----------------------------------------------------------------------------
+
+    def on_datagram(self, data: bytes, addr: Address, now: float) -> None:
+        """Handle one received datagram from ``addr`` at wall time ``now``."""
+        c = self.counters
+        st = self.decoder.stats
+        good_before = st.frames
+        events = self.decoder.feed(data)
+        good = st.frames - good_before
+        c.clamped = st.clamped
+        c.dropped = st.nan_dropped
+        actuator_frames = 0
+        corrupt = False
+        for ev in events:
+            if isinstance(ev, ActuatorFrame):
+                actuator_frames += 1
+                if self._sent and not self.done and ev.time_usec == self.time_us:
+                    self._accept(ev, addr, now)
+                else:
+                    c.stale += 1
+                    self._hello(addr, now)
+            elif isinstance(ev, Rejected):
+                if ev.reason in _CORRUPT:
+                    corrupt = True
+                else:
+                    actuator_frames += 1  # a NaN frame is an actuator frame, dropped
+        if corrupt:
+            c.malformed += 1
+        if good > actuator_frames:
+            c.ignored += good - actuator_frames
+            self._hello(addr, now)
+        self.poll(now)
+
+    def poll(self, now: float) -> None:
+        """Do what is due at wall time ``now``: release the next sample, re-send an
+        unanswered one, declare the peer lost."""
+        if self.done:
+            return
+        cfg = self.config
+        if not self._sent:
+            if self.pacer.release(self.time_us, now) > 0.0:
+                return
+            self.counters.slips = self.pacer.slips
+            self._sent = True
+            self._sent_at = now
+            self._send_current(now, resend=False)
+            if self._duration_us is not None and self.time_us >= self._duration_us:
+                self.done = True
+            return
+        if self.state is PeerState.LIVE and now - self._sent_at >= cfg.peer_timeout_s:
+            self._lose_peer(f"no valid reply for {now - self._sent_at:.2f} s")
+            self._send_current(now, resend=True)
+        elif now - self._last_send >= cfg.republish_interval_s:
+            self._send_current(now, resend=True)
+
+    # -- status ----------------------------------------------------------------------------
+
+    def status_line(self, now: float, final: bool = False) -> str:
+        """One line: simulation time, steps/s since the last status line, peer, counters."""
+        c = self.counters
+        dt = now - self._status_wall
+        rate = (c.steps - self._status_steps) / dt if dt > 0.0 else 0.0
+        self._status_wall, self._status_steps = now, c.steps
+        head = "final" if final else "status"
+        line = (f"{head}: t={self.time_us / 1e6:.3f}s steps/s={rate:.0f} "
+                f"peer={format_address(self.peer)} state={self.state.value} "
+                f"sent={c.frames_sent} accepted={c.accepted} clamped={c.clamped} "
+                f"dropped={c.dropped} malformed={c.malformed} stale={c.stale} "
+                f"peer_losses={c.peer_losses} resent={c.resent} ignored={c.ignored} "
+                f"hellos={c.hellos} peers={c.peers} slips={c.slips}")
+        if final:
+            line += f" mean_steps/s={self.mean_step_rate():.1f}"
+        return line
+
+    def mean_step_rate(self) -> float:
+        """Control steps per wall second between the first and the last step (0 if < 2)."""
+        if self.first_step_wall is None or self.last_step_wall is None:
+            return 0.0
+        span = self.last_step_wall - self.first_step_wall
+        return (self.counters.steps - 1) / span if span > 0.0 else 0.0
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _encode(self) -> bytes:
+        frame = plant_frame(self.time_us, self.x, self.u, self._params)
+        try:
+            data = encode_plant_frame(frame, self._seq, self.config.sysid, self.config.compid)
+        except (OverflowError, ValueError) as exc:
+            raise PlantDiverged(f"plant diverged at t={self.time_us / 1e6:.3f} s: {exc}") from exc
+        self._seq = (self._seq + MESSAGES_PER_FRAME) & 0xFF
+        return data
+
+    def _targets(self) -> Iterable[Address]:
+        if self.state is PeerState.LIVE:
+            assert self.peer is not None
+            return (self.peer,)
+        return tuple(self._candidates)
+
+    def _send_current(self, now: float, resend: bool) -> None:
+        c = self.counters
+        for addr in self._targets():
+            self._out.append((self._frame, addr))
+            c.frames_sent += 1
+            if resend:
+                c.resent += 1
+            if addr in self._candidates:
+                self._candidates[addr] = now
+        self._last_send = now
+
+    def _hello(self, addr: Address, now: float) -> None:
+        """A valid frame from ``addr`` while there is no live peer: send it the sample."""
+        if self.state is PeerState.LIVE or not self._sent or self.done:
+            return
+        last = self._candidates.pop(addr, None)
+        self._candidates[addr] = -math.inf if last is None else last  # most recent last
+        while len(self._candidates) > MAX_CANDIDATES:
+            del self._candidates[next(iter(self._candidates))]
+        if last is not None and now - last < self.config.hello_interval_s:
+            return
+        self.counters.hellos += 1
+        self.counters.frames_sent += 1
+        self._out.append((self._frame, addr))
+        self._candidates[addr] = now
+
+    def _lose_peer(self, why: str) -> None:
+        c = self.counters
+        c.peer_losses += 1
+        self.state = PeerState.HELD
+        self._candidates = {self.peer: self._last_send} if self.peer is not None else {}
+        u = self.u
+        self._notices.append(
+            f"peer {format_address(self.peer)} lost at t={self.time_us / 1e6:.3f} s ({why}); "
+            f"holding controls (throttle {u[0]:.4f}, elevator {u[1] * RAD_TO_DEG:.3f} deg, "
+            f"aileron {u[2] * RAD_TO_DEG:.3f} deg, rudder {u[3] * RAD_TO_DEG:.3f} deg) and "
+            f"re-publishing the sample every {self.config.republish_interval_s:g} s")
+
+    def _accept(self, f: ActuatorFrame, addr: Address, now: float) -> None:
+        c = self.counters
+        if self.state is not PeerState.LIVE or addr != self.peer:
+            if self.state is PeerState.LIVE:
+                old = self.peer
+                self._lose_peer(f"replaced by {format_address(addr)}")
+                what = f"replaces {format_address(old)}"
+            elif self.state is PeerState.HELD:
+                what = ("resumes" if addr == self.peer
+                        else f"replaces {format_address(self.peer)}")
+            else:
+                what = "joins"
+            self.state = PeerState.LIVE
+            self.peer = addr
+            self._candidates.clear()
+            c.peers += 1
+            self.pacer.anchor(self.time_us, now)
+            self._notices.append(
+                f"peer {format_address(addr)} {what} at t={self.time_us / 1e6:.3f} s "
+                f"(sysid {f.sysid}, compid {f.compid}): lockstep at "
+                f"{format_speed(self.config.pacing.speed)}")
+        c.accepted += 1
+        u = np.array((f.throttle, f.elevator_rad, f.aileron_rad, f.rudder_rad))
+        x = plant_advance(self.x, u, self._dt, self._substeps, self._params)
+        if not math.isfinite(float(x.sum())):
+            raise PlantDiverged(
+                f"plant state not finite after the step from t={self.time_us / 1e6:.3f} s")
+        self.x = x
+        self.u = u
+        c.steps += 1
+        if self.first_step_wall is None:
+            self.first_step_wall = now
+        self.last_step_wall = now
+        self._frame = self._encode()
+        self._sent = False
