@@ -68,8 +68,9 @@ _DIAG_SCALARS: Mapping[str, tuple[int, str]] = MappingProxyType({
     "lyapunov_v2_dot": (law.O_V2DOT, "Designed dV2/dt = -z1'K1z1 - z2'K2z2."),
     "lyapunov_v1_dot_model": (law.O_V1DOT_MODEL,
                               "dV1/dt along the on-board model at the measured surfaces."),
-    "lyapunov_v2_dot_model": (law.O_V2DOT_MODEL, "dV2/dt along the on-board model at the "
-                              "measured surfaces (differs from the design by actuator lag)."),
+    "lyapunov_v2_dot_model": (law.O_V2DOT_MODEL, "dV2/dt along the on-board model plus the "
+                              "moment bias estimate d2, at the measured surfaces (differs "
+                              "from the design by actuator lag)."),
     "airspeed_error_mps": (law.O_ZV, "z_V = V - V_d [m/s]."),
     "thrust_gain_n": (law.O_CT, "On-board engine gain C_T = dT/dthrottle [N per unit lever]."),
     "thrust_model_n": (law.O_THRUST, "On-board thrust at the measured power [N]."),
@@ -82,6 +83,9 @@ _DIAG_VECTORS: Mapping[str, tuple[int, str]] = MappingProxyType({
     "integrators": (law.O_CHI, "Integrator states chi [rad s]."),
     "coefficient_bias": (law.O_BIAS,
                          "Estimated CX, CY, CZ biases (accelerometer minus model) [-]."),
+    "moment_bias_rps2": (law.O_D2, "Estimated angular-acceleration bias d2 (p, q, r): "
+                         "measured body-rate derivative minus the on-board model's at the "
+                         "measured surfaces, low-passed [rad/s^2]."),
     "surface_demand_rad": (law.O_UDES,
                            "Unclipped law output (elevator, aileron, rudder) [rad]."),
 })
@@ -96,7 +100,8 @@ class Diagnostics:
     ``lyapunov_v2_dot`` (designed rates), ``lyapunov_v1_dot_model``,
     ``lyapunov_v2_dot_model`` (along the model at the measured surfaces),
     ``airspeed_error_mps``, ``thrust_gain_n``, ``thrust_model_n``; 3-tuples: ``z1``, ``z2``,
-    ``x2d``, ``hedge``, ``integrators``, ``coefficient_bias``, ``surface_demand_rad``.
+    ``x2d``, ``hedge``, ``integrators``, ``coefficient_bias``, ``moment_bias_rps2``,
+    ``surface_demand_rad``.
     References a mode does not track are NaN. Built lazily from the kernel's output vector
     (a dataclass of 30 fields would cost more than the control law itself).
     """
@@ -149,7 +154,7 @@ def nav_to_array(nav: NavState, out: np.ndarray | None = None) -> np.ndarray:
     a[:] = (nav.alpha_rad, nav.beta_rad, nav.airspeed_mps, nav.phi_rad, nav.theta_rad,
             nav.psi_rad, nav.p_rps, nav.q_rps, nav.r_rps, nav.altitude_m, nav.climb_rate_mps,
             f[0], f[1], f[2], nav.elevator_rad, nav.aileron_rad, nav.rudder_rad, nav.throttle,
-            nav.power_pct)
+            nav.power_pct, nav.time_s)
     return a
 
 

@@ -2,9 +2,10 @@
 
 Every control period (100 Hz, ``time_usec = k * 10_000``):
 
-1. the plant publishes its frame (``sitl.sensors.plant_frame``), encoded exactly as the UDP
-   plant sends it (``sitl.link.encode_plant_frame``), decoded by the autopilot's decoder
-   (``PlantFrameDecoder``) into the ``NavState`` the laws see: float32 rounding included;
+1. the plant publishes its frame exactly as the UDP plant sends it
+   (``sitl.sensors.plant_datagram``, byte-identical to ``sitl.link.encode_plant_frame``),
+   decoded by the autopilot's decoder (``PlantFrameDecoder``) into the ``NavState`` the
+   laws see: float32 rounding included;
 2. the scenario commands due (``at_s <= t``) go through THE command handler
    (``autopilot.commands.handle``), the path MAVLink commands take; a refused command stops
    the run with the handler's reason;
@@ -176,7 +177,7 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
     from autopilot.core import AutopilotCore
     from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls
     from autopilot.nav import NavState
-    from sitl.link import MESSAGES_PER_FRAME, ActuatorDecoder, ActuatorFrame, encode_plant_frame
+    from sitl.link import MESSAGES_PER_FRAME, ActuatorDecoder, ActuatorFrame
     from sitl.mass import MassProperties
     from sitl.plant import (
         DEFAULT_PLANT_DT_S,
@@ -195,7 +196,7 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
         plant_advance,
         plant_outputs,
     )
-    from sitl.sensors import plant_frame
+    from sitl.sensors import plant_datagram
     from sitl.trim import TrimError, TrimTarget, trim
 
     config = PlantConfig(aero=scenario.aircraft.aero,
@@ -249,9 +250,8 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
             if why is not None:
                 raise SimulationError(f"{scenario.name}: flight diverged at t = {t_s:.2f} s: "
                                       f"{why}", result(k, False))
-            frame = plant_frame(time_usec, x, u, params)
             try:
-                datagram = encode_plant_frame(frame, plant_seq)
+                datagram = plant_datagram(time_usec, x, u, params, plant_seq)
             except OverflowError as e:
                 raise SimulationError(f"{scenario.name}: flight diverged at t = {t_s:.2f} s: "
                                       f"{e}", result(k, False)) from None

@@ -7,7 +7,8 @@ hands it each received datagram with :meth:`PlantServer.on_datagram`, calls
 :meth:`PlantServer.poll` at :meth:`PlantServer.next_deadline`, and sends what
 :meth:`PlantServer.datagrams_to_send` returns.
 
-Lockstep. Every sample goes out as one datagram (``sitl.link.encode_plant_frame``). The plant
+Lockstep. Every sample goes out as one datagram (``sitl.sensors.plant_datagram``, the
+compiled twin of ``sitl.link.encode_plant_frame``). The plant
 advances one control period (``substeps`` RK4 steps of ``plant_dt_s`` with the controls held)
 only when a HIL_ACTUATOR_CONTROLS whose ``time_usec`` equals the last sample's arrives; its
 controls are applied over that period. The new sample is computed at once and released when
@@ -52,10 +53,9 @@ from sitl.link import (
     ActuatorFrame,
     Rejected,
     RejectReason,
-    encode_plant_frame,
 )
 from sitl.plant import DEFAULT_PLANT_DT_S, plant_advance
-from sitl.sensors import plant_frame
+from sitl.sensors import plant_datagram
 from sitl.units import RAD_TO_DEG
 
 __all__ = [
@@ -344,9 +344,9 @@ class PlantServer:
     # -- internals -------------------------------------------------------------------------
 
     def _encode(self) -> bytes:
-        frame = plant_frame(self.time_us, self.x, self.u, self._params)
         try:
-            data = encode_plant_frame(frame, self._seq, self.config.sysid, self.config.compid)
+            data = plant_datagram(self.time_us, self.x, self.u, self._params, self._seq,
+                                  self.config.sysid, self.config.compid)
         except (OverflowError, ValueError) as exc:
             raise PlantDiverged(f"plant diverged at t={self.time_us / 1e6:.3f} s: {exc}") from exc
         self._seq = (self._seq + MESSAGES_PER_FRAME) & 0xFF

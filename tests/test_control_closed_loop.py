@@ -1,6 +1,7 @@
 """The whole autopilot (core + laws) in closed loop with a 6-DOF built from its own on-board
 model and the F-16 actuators (``control_sim_helpers``): the paper's four experiments meet
-their targets with one set of gains, and a control step is cheap."""
+their targets with one set of gains, and a control step is cheap. On the real (hifi) plant,
+whose moments differ from the on-board model's: engaging at trim is bumpless."""
 
 from __future__ import annotations
 
@@ -149,3 +150,28 @@ def test_a_control_step_is_cheap():
     per_step = (time.perf_counter() - t0) / len(navs)
     # ~10 us on the development machine; generous for a loaded CI runner
     assert per_step < 200e-6, per_step
+
+
+@pytest.mark.parametrize("mode", ["ATTITUDE", "PILOT"])
+@pytest.mark.parametrize("alt, v", [(4500.0, 175.0), (900.0, 250.0)], ids=["4500m", "900m"])
+def test_engagement_at_trim_on_the_hifi_plant_is_bumpless(mode, alt, v):
+    """Engaging at the hifi plant's trim with nothing commanded: the first commands are the
+    trim surfaces (the moment bias d2 is initialised for steady flight, so the on-board
+    model's Cm/Cl/Cn error does not reach the surfaces) and the aircraft stays at trim (no
+    drift while the integrators would otherwise catch up) for 3 s."""
+    from gcs_tools.scenario import parse_scenario
+    from gcs_tools.simulate import simulate
+
+    r = simulate(parse_scenario({
+        "name": f"engage-{mode.lower()}", "aircraft": {"aero": "hifi", "xcg": 0.35},
+        "trim": {"altitude_m": alt, "airspeed_mps": v}, "duration_s": 3.0,
+        "commands": [{"at_s": 0.0, "mode": mode}]}))
+    c = r.columns
+    assert set(r.modes) == {mode}
+    assert np.max(np.abs(c["alpha_deg"] - r.trim["alpha_deg"])) < 0.05
+    assert np.max(np.abs(c["nz_g"] - 1.0)) < 0.01
+    for surface in ("elevator", "aileron", "rudder"):
+        assert abs(c[f"{surface}_cmd_deg"][0] - r.trim[f"{surface}_deg"]) < 0.05, surface
+    # the longitudinal axis holds its trim surface throughout (the lateral references move
+    # beta from its trim value to the 0 target, smoothly)
+    assert np.max(np.abs(c["elevator_cmd_deg"] - r.trim["elevator_deg"])) < 0.05

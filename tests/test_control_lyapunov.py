@@ -5,6 +5,13 @@ coefficients; airspeed, dynamic pressure, thrust and surface linearisation point
 Assumption 2), the law is evaluated continuously (inside every Runge-Kutta stage), there are
 no actuator limits. Then V2 must decrease monotonically at the designed rate
 -z1'K1z1 - z2'K2z2 (within 1 %), with and without integral action.
+
+The moment-bias estimate d2 (``moment_bias_step``, sampled like the on-board controller: held
+over each step, updated from the difference of successive body rates and the model's
+body-rate derivative at the applied surfaces) must read ~0 on the design model itself and
+leave the designed rate intact; with a constant angular-acceleration mismatch injected into
+the design model it must converge to the mismatch, after which V2 again decreases at the
+designed rate.
 """
 
 from __future__ import annotations
@@ -19,9 +26,11 @@ from autopilot.control.backstepping import (
     design_model_rates,
     design_x1,
     design_x2,
+    moment_bias_step,
     solve3,
     x2d_function,
 )
+from autopilot.control.params import ControlParams
 from autopilot.onboard_model import AircraftConstants, atmosphere, load_morelli
 
 C = load_morelli()
@@ -33,6 +42,9 @@ U0 = np.array([-0.01, 0.002, -0.003])
 BIAS = np.zeros(3)
 K1, K2 = 5.0, 11.0
 FD = 1e-4
+ZERO3 = np.zeros(3)
+TAU_M = ControlParams().moment_bias_tau_s
+D_TRUE = np.array([0.3, -0.5, 0.2])  # injected angular-acceleration mismatch [rad/s^2]
 
 
 def reference(t):
@@ -46,24 +58,79 @@ def reference(t):
     return x, xd, xdd
 
 
-def law_at(t, s, ki):
+def law_at(t, s, ki, d2=ZERO3):
     x1, x2, theta, chi = s[0:3], s[3:6], s[6], s[7:10]
     r, rd, rdd = reference(t)
     return backstepping_law(C, AC, x1.copy(), x2.copy(), theta, chi.copy(), np.ones(3), r, rd,
-                            rdd, K1, K2, ki, V, RHO, THRUST, U0, BIAS, FD)
+                            rdd, K1, K2, ki, V, RHO, THRUST, U0, BIAS, d2, FD)
 
 
-def rhs(t, s, ki):
-    out = law_at(t, s, ki)
+def model_x2_dot(t, s, ki, d2):
+    """The law's model body-rate derivative at the surfaces the law applies (the "measured"
+    surfaces: no actuator here), without any mismatch."""
+    u = law_at(t, s, ki, d2)[0]
+    return design_model_rates(C, AC, s[0:3].copy(), s[3:6].copy(), s[6], u, V, RHO, THRUST, U0,
+                              BIAS)[1]
+
+
+def rhs(t, s, ki, d2=ZERO3, d_true=ZERO3):
+    """Design model (plus the angular-acceleration mismatch ``d_true``) under the law."""
+    out = law_at(t, s, ki, d2)
     u, z1 = out[0], out[1]
     x1_dot, x2_dot, theta_dot = design_model_rates(C, AC, s[0:3].copy(), s[3:6].copy(), s[6], u,
                                                    V, RHO, THRUST, U0, BIAS)
     ds = np.empty(10)
     ds[0:3] = x1_dot
-    ds[3:6] = x2_dot
+    ds[3:6] = x2_dot + d_true
     ds[6] = theta_dot
     ds[7:10] = z1
     return ds
+
+
+def simulate_estimated(ki, s0, d_true, t0=0.0, t_end=4.0, dt=1e-3, d2_0=ZERO3, estimate=True):
+    """RK4 with the law continuous but d2 sampled: held over each step, then updated by
+    ``moment_bias_step`` from the step's rate difference and the model's x2_dot at both ends
+    (surfaces applied during the step; ``estimate=False`` keeps d2 at ``d2_0``). Returns
+    (V2, designed V2_dot, d2 history, final state)."""
+    s = s0.copy()
+    d2 = d2_0.copy()
+    n = int(round(t_end / dt))
+    v2 = np.empty(n + 1)
+    v2dot = np.empty(n + 1)
+    d2s = np.empty((n + 1, 3))
+    for k in range(n + 1):
+        t = t0 + k * dt
+        out = law_at(t, s, ki, d2)
+        v2[k] = out[10]
+        v2dot[k] = out[12]
+        d2s[k] = d2
+        if k == n:
+            break
+        a_start = model_x2_dot(t, s, ki, d2)
+        k1 = rhs(t, s, ki, d2, d_true)
+        k2 = rhs(t + dt / 2, s + dt / 2 * k1, ki, d2, d_true)
+        k3 = rhs(t + dt / 2, s + dt / 2 * k2, ki, d2, d_true)
+        k4 = rhs(t + dt, s + dt * k3, ki, d2, d_true)
+        s_next = s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        a_end = model_x2_dot(t + dt, s_next, ki, d2)
+        if estimate:
+            d2 = moment_bias_step(d2, s[3:6].copy(), a_start, s_next[3:6].copy(), a_end, dt,
+                                  TAU_M)
+        s = s_next
+    return v2, v2dot, d2s, s
+
+
+def check_designed_rate(v2, v2dot, dt, floor):
+    """V2 monotone, and its numerical rate equals the designed one within 1 % while the
+    designed rate is above ``floor`` times its largest magnitude (a relative comparison is
+    meaningless once the errors have vanished)."""
+    assert v2[0] > 1e-3
+    assert np.all(np.diff(v2) <= 1e-12 * v2[0])
+    num = (v2[2:] - v2[:-2]) / (2 * dt)
+    des = v2dot[1:-1]
+    mask = np.abs(des) > floor * np.abs(des).max()
+    rel = np.abs(num[mask] - des[mask]) / np.abs(des[mask])
+    assert rel.max() < 0.01, rel.max()
 
 
 def simulate(ki, s0, t_end=4.0, dt=1e-3):
@@ -103,6 +170,62 @@ def test_v2_decreases_at_the_designed_rate(ki):
     mask = v2[1:-1] > 1e-9 * v2[0]
     rel = np.abs(num[mask] - des[mask]) / np.abs(des[mask])
     assert rel.max() < 0.01, rel.max()
+
+
+@pytest.mark.parametrize("ki", [np.zeros(3), np.array([4.0, 2.0, 2.0])],
+                         ids=["pure", "integral"])
+def test_moment_bias_reads_zero_on_the_design_model(ki):
+    """No mismatch: the sampled estimate stays ~0 and the designed rate holds as before."""
+    v2, v2dot, d2s, _ = simulate_estimated(ki, S0, ZERO3)
+    assert np.abs(d2s).max() < 1e-4, np.abs(d2s).max()  # rad/s^2 (O(dt^2) trapezoid error)
+    check_designed_rate(v2, v2dot, 1e-3, 1e-8)
+    assert v2[-1] < 1e-3 * v2[0]
+
+
+@pytest.mark.parametrize("ki", [np.zeros(3), np.array([4.0, 2.0, 2.0])],
+                         ids=["pure", "integral"])
+def test_moment_bias_converges_to_an_injected_mismatch(ki):
+    """A constant angular-acceleration mismatch on the design model: d2 converges to it (first
+    order, tau = moment_bias_tau_s); once converged, V2 decreases at the designed rate again
+    (shown from a fresh error state, with the converged estimate kept)."""
+    dt = 1e-3
+    v2, _, d2s, s = simulate_estimated(ki, S0, D_TRUE, t_end=6.0, dt=dt)
+    t = np.arange(len(v2)) * dt
+    # first-order convergence: within the low-pass envelope (plus a transient margin)
+    err = np.linalg.norm(d2s - D_TRUE, axis=1) / np.linalg.norm(D_TRUE)
+    assert np.all(err[t >= 2.0] <= 1.5 * np.exp(-t[t >= 2.0] / TAU_M) + 1e-4)
+    assert err[-1] < 1e-5, err[-1]
+    # the rate errors vanish: the estimate absorbs the mismatch (the integrators on z1 cannot:
+    # without d2 the law keeps z2 ~ d / k2 under the same mismatch)
+    z2_end = law_at(6.0, s, ki, d2s[-1])[2]
+    assert np.abs(z2_end).max() < 1e-3
+    _, _, _, s_off = simulate_estimated(ki, S0, D_TRUE, t_end=6.0, dt=dt, estimate=False)
+    z2_off = law_at(6.0, s_off, ki, ZERO3)[2]
+    assert np.abs(z2_off).max() > 0.5 * np.abs(D_TRUE).max() / K2
+    if not np.any(ki):
+        assert v2[-1] < 1e-6 * v2.max()
+    # kick: new errors at t = 6 s, the converged estimate kept, the estimator re-anchored
+    s_kick = S0.copy()
+    s_kick[7:10] = s[7:10]  # integrators as converged
+    v2k, v2dotk, d2k, _ = simulate_estimated(ki, s_kick, D_TRUE, t0=6.0, t_end=3.0, dt=dt,
+                                             d2_0=d2s[-1])
+    assert np.abs(d2k - D_TRUE).max() < 1e-3 * np.abs(D_TRUE).max()
+    check_designed_rate(v2k, v2dotk, dt, 1e-6)
+    assert v2k[-1] < 1e-3 * v2k[0]
+
+
+def test_moment_bias_step_is_exact_for_a_constant_bias():
+    """The trapezoidal raw estimate recovers a constant bias over any interval (linear model
+    acceleration); the low-pass moves by 1 - exp(-dt/tau) of the way."""
+    d = np.array([0.2, -0.1, 0.05])
+    a0 = np.array([1.0, -2.0, 0.5])
+    a1 = np.array([1.4, -1.0, 0.3])
+    x0 = np.array([0.01, 0.02, -0.03])
+    for dt in (0.005, 0.01, 0.037):
+        x1 = x0 + dt * (0.5 * (a0 + a1) + d)
+        assert np.allclose(moment_bias_step(d, x0, a0, x1, a1, dt, TAU_M), d, atol=1e-12)
+        new = moment_bias_step(ZERO3, x0, a0, x1, a1, dt, TAU_M)
+        assert np.allclose(new, (1.0 - math.exp(-dt / TAU_M)) * d, rtol=1e-9)
 
 
 def test_designed_rate_is_negative_definite_in_the_errors():

@@ -826,3 +826,35 @@ def test_decode_cost_noted(capsys: pytest.CaptureFixture[str]) -> None:
     with capsys.disabled():
         print(f"\n[bench] PlantFrameDecoder.feed: {us:.1f} us per datagram (not asserted)")
     assert dec.stats.delivered == n
+
+
+def test_compiled_plant_datagram_is_byte_identical_to_the_frame_path() -> None:
+    """``sitl.sensors.plant_datagram`` (compiled) = ``encode_plant_frame(plant_frame(...))``
+    across random states, times, sequence numbers and ids, and both refuse float32 overflow."""
+    from sitl.plant import PlantConfig, build_params
+    from sitl.sensors import plant_datagram, plant_frame
+    from sitl.trim import TrimTarget, trim
+
+    params = build_params(PlantConfig())
+    r = trim(TrimTarget(4500.0, 175.0), params=params)
+    rng = np.random.default_rng(2)
+    for _ in range(500):
+        x = r.state.copy()
+        x[0:3] += rng.normal(0.0, 1e4, 3)
+        x[3:6] += rng.normal(0.0, 30.0, 3)
+        x[6:10] += rng.normal(0.0, 0.3, 4)
+        x[10:13] += rng.normal(0.0, 0.5, 3)
+        x[13] = rng.uniform(0.0, 100.0)
+        x[14:18] += rng.normal(0.0, 0.1, 4)
+        u = r.controls.copy()
+        u[0] = rng.uniform(-0.2, 1.2)
+        t = int(rng.integers(0, 2**48))
+        seq, sysid, compid = (int(v) for v in rng.integers(0, 256, 3))
+        assert plant_datagram(t, x, u, params, seq, sysid, compid) == link.encode_plant_frame(
+            plant_frame(t, x, u, params), seq, sysid, compid)
+    x = r.state.copy()
+    x[0] = 1e39  # beyond float32: pymavlink raises, so must both paths
+    with pytest.raises(OverflowError):
+        link.encode_plant_frame(plant_frame(0, x, r.controls, params), 0)
+    with pytest.raises(OverflowError):
+        plant_datagram(0, x, r.controls, params, 0)

@@ -14,10 +14,34 @@ surface derivatives of the polynomials and ``F2`` the full model moment at ``u0`
 coupling, engine gyroscopic term, rate damping ``f2a x2``). The law is
 
     x2d = G1^-1 (-K1 z1 - K_I chi - f1 + x1d_dot)                        (Eq. 14 corrected)
-    u   = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 + x2d_dot)                    (Eq. 17 corrected)
+    u   = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 - d2 + x2d_dot)               (Eq. 17 corrected)
 
 and gives ``V2_dot = -z1'K1z1 - z2'K2z2`` for ``V2 = |z1|^2/2 + K_I|chi|^2/2 + |z2|^2/2``
 (``chi_dot = z1``; the cross terms ``-K_I z1'chi`` and ``+K_I chi'z1`` cancel).
+
+Moment (angular-acceleration) bias ``d2``: the plant's rate dynamics are taken as
+``x2_dot = F2 + g2 (u - u0) + d``, ``d`` the on-board model's moment error (the Morelli
+``Cm`` differs from the plant's by about -0.010, ERRATA; unmodelled thrust moments, leading-
+edge flaps ...). ``d2`` is an on-line estimate of ``d`` (:func:`moment_bias_step`)
+
+    d2 = lowpass_tau( (x2(k) - x2(k-1)) / (t_k - t_(k-1)) - (a(k) + a(k-1)) / 2 )
+
+with ``a = F2(x, u_meas)`` the on-board model's body-rate derivative at the measured state
+and the MEASURED surface positions of the same frame (what produced the measured
+acceleration: the actuators lag the commands; and no algebraic loop through the command
+being computed), trapezoidal so that the difference quotient and the model term describe
+the same interval; ``t`` are the frames' time stamps. The law cancels ``d2`` exactly as a
+known disturbance (the ``- d2`` above; certainty equivalence). With the estimation error
+``e = d - d2``, ``z2_dot = -K2 z2 - G1' z1 + e``, so
+
+    V2_dot = -z1'K1z1 - z2'K2z2 + z2'e:
+
+the designed rate whenever the estimate is correct (e = 0, e.g. a constant mismatch once the
+low-pass has converged, or no mismatch at all: then d2 -> 0), and input-to-state stable in
+``e`` otherwise (``e`` decays with the low-pass time constant for a slowly varying ``d``).
+``d2`` does not enter ``x2d`` (the x1 dynamics do not contain it), so ``x2d_dot`` is
+unchanged. At a fresh start the estimate is initialised assuming steady flight
+(``x2_dot = 0``: ``d2 = -F2``), so engaging at trim commands exactly the measured surfaces.
 
 ``x2d_dot``: a central difference of the ``x2d`` function along the model flow,
 ``[x2d(s + h s_dot) - x2d(s - h s_dot)] / 2h`` with ``s = (x1, theta, chi, x1d, x1d_dot)`` and
@@ -179,17 +203,21 @@ def x2d_function(c, ac, x1, theta, chi, x1d, x1d_dot, k1, ki, airspeed, rho, thr
 
 @njit(cache=True)
 def backstepping_law(c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot, x1d_ddot, k1, k2, ki,
-                     airspeed, rho, thrust, u0, bias, fd_step):
-    """The control law (Eq. 17 corrected) on the frozen design model.
+                     airspeed, rho, thrust, u0, bias, d2, fd_step):
+    """The control law ``u = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 - d2 + x2d_dot)`` (Eq. 17
+    corrected, with the moment bias cancelled as a known disturbance) on the frozen design
+    model.
 
     Arguments: ``x1 = [alpha, beta, phi]`` [rad], ``x2 = [p, q, r]`` [rad/s], ``theta`` [rad],
     integrators ``chi`` [rad s] and ``chi_gate`` (1 where the axis integrates, 0 frozen),
     references ``x1d``, ``x1d_dot``, ``x1d_ddot``; gains ``k1``, ``k2`` [1/s], ``ki`` (3,)
     [1/s^2]; frozen airspeed [m/s], density [kg/m^3], thrust [N], surfaces ``u0`` [rad],
-    force-coefficient ``bias`` (3,); ``fd_step`` [s] of the central difference.
+    force-coefficient ``bias`` (3,); angular-acceleration bias ``d2`` (3,) [rad/s^2] (zeros
+    for the pure law); ``fd_step`` [s] of the central difference.
 
     Returns ``(u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot)`` with the
-    designed Lyapunov rates.
+    designed Lyapunov rates (``f2`` is the model's ``F2``, without ``d2``). Along
+    ``x2_dot = F2 + g2 (u - u0) + d`` the designed ``V2_dot`` holds exactly when ``d2 = d``.
     """
     f1, g1 = design_x1(c, ac, x1[0], x1[1], x1[2], theta, airspeed, rho, thrust, u0, bias)
     x1_dot = np.empty(3)
@@ -235,11 +263,29 @@ def backstepping_law(c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot, x1d_ddot
     nu = np.empty(3)
     for i in range(3):
         g1tz1 = g1[0, i] * z1[0] + g1[1, i] * z1[1] + g1[2, i] * z1[2]
-        nu[i] = -k2 * z2[i] - g1tz1 - f2[i] + x2d_dot[i]
+        nu[i] = -k2 * z2[i] - g1tz1 - f2[i] - d2[i] + x2d_dot[i]
     u = u0 + solve3(g2, nu)
     v1, v2 = lyapunov_values(z1, z2, chi, ki)
     v1_dot, v2_dot = lyapunov_design_rates(z1, z2, g1, k1, k2)
     return u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot
+
+
+@njit(cache=True)
+def moment_bias_step(d2, x2_prev, a_prev, x2, a_now, dt, tau):
+    """One update of the angular-acceleration bias estimate over a frame interval ``dt > 0``
+    [s] (the difference of the two frames' time stamps); returns the new ``d2`` (3,).
+
+    ``x2_prev``, ``x2``: body rates [rad/s] of the previous and this frame; ``a_prev``,
+    ``a_now``: the on-board model's body-rate derivative at those frames' states and measured
+    surfaces [rad/s^2]. The raw bias ``(x2 - x2_prev)/dt - (a_prev + a_now)/2`` is exact to
+    O(dt^2) for a constant model error; ``tau`` [s] is the low-pass time constant.
+    """
+    k = 1.0 - math.exp(-dt / tau) if tau > 1e-9 else 1.0
+    out = np.empty(3)
+    for i in range(3):
+        raw = (x2[i] - x2_prev[i]) / dt - 0.5 * (a_prev[i] + a_now[i])
+        out[i] = d2[i] + k * (raw - d2[i])
+    return out
 
 
 @njit(cache=True)

@@ -7,7 +7,10 @@ The flat layouts below are used only at this boundary (``autopilot.core`` names 
 
 Order inside a step (all at the nav time t_k, then advanced to t_k + dt):
  1. low-passed q and elevator for the n_z inversion; force-coefficient biases
-    ``b = lowpass(C_measured - C_model)`` with C_measured from the accelerometer;
+    ``b = lowpass(C_measured - C_model)`` with C_measured from the accelerometer; the
+    angular-acceleration (moment) bias ``d2 = lowpass(x2_dot_measured - F2(x, u_measured))``
+    with x2_dot_measured the difference of this frame's and the last frame's body rates over
+    their time stamps (:func:`autopilot.control.backstepping.moment_bias_step`);
  2. airspeed prefilter (hedged against throttle saturation) and throttle law (Eq. 30);
  3. outer longitudinal loop of the mode -> alpha command (ATTITUDE: the target; PILOT:
     prefiltered n_z -> C_Z inversion; AUTOPILOT: altitude -> flight path -> n_z (limited
@@ -17,8 +20,9 @@ Order inside a step (all at the nav time t_k, then advanced to t_k + dt):
     acceleration limit) and the alpha/beta/phi prefilters; after a mode entry the last
     fed-forward reference acceleration is handed over as a decaying offset; beyond
     |theta| = 80 deg the roll reference follows the aircraft (Assumption 3);
- 5. backstepping law; surface commands clipped to the position limits (the hedge, not the
-    clip, is what keeps the loop consistent with the limits);
+ 5. backstepping law (cancelling ``d2`` as a known disturbance); surface commands clipped
+    to the position limits (the hedge, not the clip, is what keeps the loop consistent with
+    the limits);
  6. integrators ``chi += dt z1`` on axes whose error is inside the integration zone and
     whose surface was not saturated (frozen otherwise), bounded.
 """
@@ -30,7 +34,12 @@ import math
 import numpy as np
 from numba import njit
 
-from autopilot.control.backstepping import backstepping_law, design_x1, design_x2
+from autopilot.control.backstepping import (
+    backstepping_law,
+    design_x1,
+    design_x2,
+    moment_bias_step,
+)
 from autopilot.control.lyapunov import lyapunov_model_rates
 from autopilot.control.outer import altitude_law, heading_to_bank, nz_to_alpha, velocity_law
 from autopilot.control.params import (
@@ -61,11 +70,14 @@ from autopilot.control.params import (
     P_KI,
     P_KPSI,
     P_KV,
+    P_MBIAS_GAIN,
+    P_MBIAS_TAU,
     P_NSUB,
     P_NZ_MAX,
     P_NZ_MIN,
     P_NZ_PF,
     P_PHI_PF,
+    P_RATE,
     P_ROLL_MAX,
     P_SPEED_PF,
     P_THR_MAX,
@@ -103,7 +115,8 @@ N_ALPHA, N_BETA, N_V, N_PHI, N_THETA, N_PSI = 0, 1, 2, 3, 4, 5
 N_P, N_Q, N_R, N_ALT, N_HDOT = 6, 7, 8, 9, 10
 N_FX, N_FY, N_FZ = 11, 12, 13  # accelerometer, body [m/s^2]
 N_DE, N_DA, N_DR, N_THR, N_POWER = 14, 15, 16, 17, 18
-N_N = 19
+N_TIME = 19  # frame time stamp [s] (the plant's simulation time)
+N_N = 20
 
 # Target vector (set by autopilot.commands through the core).
 T_MODE, T_ALPHA, T_BETA, T_PHI, T_NZ, T_ALT, T_CLIMB, T_V, T_HDG, T_LAT = range(10)
@@ -127,7 +140,11 @@ M_ALPHA_INV = 27  # last alpha from the n_z inversion [rad] (Newton start)
 M_XFER = 28  # 28..30 acceleration handed over at a mode switch, decaying [rad/s^2]
 M_APREV = 31  # 31..33 last x1d_ddot fed forward [rad/s^2]
 M_ENTRY = 34  # 1 after a mode entry until the next step has computed the hand-over
-M_N = 35
+M_D2 = 35  # 35..37 angular-acceleration (moment) bias estimate d2 (p, q, r) [rad/s^2]
+M_X2PREV = 38  # 38..40 body rates of the frame that last updated d2 [rad/s]
+M_A2PREV = 41  # 41..43 on-board model x2_dot at that frame (measured surfaces) [rad/s^2]
+M_TPREV = 44  # time stamp of that frame [s]
+M_N = 45
 
 # Output vector.
 O_DE, O_DA, O_DR, O_THR = 0, 1, 2, 3
@@ -147,12 +164,19 @@ O_GAMMA_D = 39
 O_CT = 40
 O_THRUST = 41
 O_X2D = 42  # 42..44
-O_N = 45
+O_D2 = 45  # 45..47 moment bias estimate d2 [rad/s^2] (before the gain)
+O_N = 48
 
 HEDGE_MAX_FACTOR = 3.0
 """The hedge on each x1 reference is bounded by this multiple of its acceleration limit."""
 COS_THETA_GUARD = math.cos(80.0 * math.pi / 180.0)
 """Beyond |theta| = 80 deg the roll reference is slaved to the aircraft."""
+
+MOMENT_BIAS_MAX_GAP_PERIODS = 10.0
+"""Frames further apart than this many control periods do not update d2 (the difference
+quotient would not be the acceleration at the present state); the estimate is re-anchored."""
+MOMENT_BIAS_MIN_DT_S = 1e-7
+"""Frames closer than this [s] (the same frame seen twice) do not update d2."""
 
 # Which surface serves which x1 axis (alpha: elevator, beta: rudder, phi: aileron).
 _AXIS_SURFACE = (0, 2, 1)
@@ -166,12 +190,62 @@ def _lp_gain(dt, tau):
 
 
 @njit(cache=True)
-def update_estimates(c, ac, eng, mem, nav, dt, tau_bias, tau_inv):
-    """Low-passes of the n_z inversion and the force-coefficient bias estimates (in place).
+def _model_rate_derivative(c, ac, nav):
+    """On-board model x2_dot = F2 at the measured state and surfaces, and the frame's x2."""
+    v = max(nav[N_V], 1.0)
+    rho, _, _ = atmosphere(nav[N_ALT])
+    u0 = np.array((nav[N_DE], nav[N_DA], nav[N_DR]))
+    a, _ = design_x2(c, ac, nav[N_ALPHA], nav[N_BETA], nav[N_P], nav[N_Q], nav[N_R], v, rho, u0)
+    return a, np.array((nav[N_P], nav[N_Q], nav[N_R]))
+
+
+@njit(cache=True)
+def _anchor_moment_bias(mem, nav, a, x2):
+    for i in range(3):
+        mem[M_X2PREV + i] = x2[i]
+        mem[M_A2PREV + i] = a[i]
+    mem[M_TPREV] = nav[N_TIME]
+
+
+@njit(cache=True)
+def init_moment_bias(c, ac, mem, nav):
+    """Fresh-start value of the moment bias (in place), ASSUMING STEADY FLIGHT (x2_dot = 0):
+    ``d2 = 0 - F2(x, u_measured)``, so that at trim the law's first command is the measured
+    surfaces (no engagement transient); the frame becomes the estimator's anchor. If the
+    aircraft is in fact accelerating in rotation, the error decays with ``moment_bias_tau_s``.
+    """
+    a, x2 = _model_rate_derivative(c, ac, nav)
+    for i in range(3):
+        mem[M_D2 + i] = -a[i]
+    _anchor_moment_bias(mem, nav, a, x2)
+
+
+@njit(cache=True)
+def update_estimates(c, ac, eng, mem, nav, dt, tau_bias, tau_inv, tau_moment, max_gap):
+    """Low-passes of the n_z inversion, the force-coefficient bias estimates and the moment
+    bias estimate (in place).
 
     ``C_meas = m f / (qbar S)`` from the accelerometer (x: minus the on-board thrust at the
-    measured power); ``bias = lowpass(C_meas - C_model)``.
+    measured power); ``bias = lowpass(C_meas - C_model)``, over ``dt`` [s].
+
+    ``d2`` (:func:`autopilot.control.backstepping.moment_bias_step`, time constant
+    ``tau_moment`` [s]) over the interval between this frame's time stamp ``nav[N_TIME]`` and
+    the anchor frame's, never an assumed period: a frame seen again (interval below
+    ``MOMENT_BIAS_MIN_DT_S``) changes nothing; an interval longer than ``max_gap`` [s] or a
+    time stamp going backwards only re-anchors (d2 held).
     """
+    a_now, x2 = _model_rate_derivative(c, ac, nav)
+    dtm = nav[N_TIME] - mem[M_TPREV]
+    if dtm >= MOMENT_BIAS_MIN_DT_S:
+        if dtm <= max_gap:
+            d2 = moment_bias_step(mem[M_D2:M_D2 + 3], mem[M_X2PREV:M_X2PREV + 3],
+                                  mem[M_A2PREV:M_A2PREV + 3], x2, a_now, dtm, tau_moment)
+            for i in range(3):
+                mem[M_D2 + i] = d2[i]
+        _anchor_moment_bias(mem, nav, a_now, x2)
+    elif dtm < 0.0:
+        _anchor_moment_bias(mem, nav, a_now, x2)
+
     alpha, beta, v = nav[N_ALPHA], nav[N_BETA], max(nav[N_V], 1.0)
     rho, _, a_snd = atmosphere(nav[N_ALT])
     qs = max(0.5 * rho * v * v * ac[AC_S], 1.0)
@@ -202,8 +276,8 @@ def enter_mode(P, c, ac, eng, mem_in, nav):
     new references as a decaying offset (``mode_transfer_tau_s``): a second-order prefilter's
     acceleration jumps with its input, and that acceleration goes straight into the surface
     command through x2d_dot, so without the hand-over "hold the present state" would still
-    step the surfaces. The integrators, biases and the airspeed prefilter (active in every
-    mode) are kept.
+    step the surfaces. The integrators, the force and moment bias estimates and the airspeed
+    prefilter (active in every mode) are kept.
     """
     mem = mem_in.copy()
     v = max(nav[N_V], 1.0)
@@ -233,18 +307,25 @@ def enter_mode(P, c, ac, eng, mem_in, nav):
 
 @njit(cache=True)
 def reset_memory(P, c, ac, eng, nav):
-    """Controller memory for a fresh start at the state ``nav``: biases at their
-    instantaneous values (no estimator transient), low-passes at the measurements, zero
-    integrators, last command = measured surfaces, airspeed reference at the airspeed."""
+    """Controller memory for a fresh start at the state ``nav``: force-coefficient biases at
+    their instantaneous values (no estimator transient), the moment bias for steady flight
+    (:func:`init_moment_bias`: x2_dot = 0 assumed), low-passes at the measurements, zero
+    integrators, last command = measured surfaces, airspeed reference at the airspeed, the
+    prefilters entered as by :func:`enter_mode` with a zero previous reference acceleration.
+    At a trimmed state the first commands are then the measured surfaces."""
     mem = np.zeros(M_N)
-    update_estimates(c, ac, eng, mem, nav, 1.0, 0.0, 0.0)
+    init_moment_bias(c, ac, mem, nav)
+    update_estimates(c, ac, eng, mem, nav, 1.0, 0.0, 0.0, 1.0, 0.0)
     mem[M_UDES] = nav[N_DE]
     mem[M_UDES + 1] = nav[N_DA]
     mem[M_UDES + 2] = nav[N_DR]
     mem[M_SPEED] = nav[N_V]
     mem[M_SPEED + 1] = 0.0
+    # entry as for a mode switch, with no reference acceleration fed forward before (steady
+    # flight, as for d2): the first step hands over minus the prefilters' initial
+    # acceleration (e.g. beta from its trim value towards the 0 target), decaying, so that the
+    # first command is the measured surfaces
     mem = enter_mode(P, c, ac, eng, mem, nav)
-    mem[M_ENTRY] = 0.0  # a first engagement has no previous reference to hand over
     return mem
 
 
@@ -267,8 +348,10 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     x2 = np.array((p, q, r))
 
     # 1. estimates
-    update_estimates(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU], P[P_INV_TAU])
+    update_estimates(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU], P[P_INV_TAU], P[P_MBIAS_TAU],
+                     MOMENT_BIAS_MAX_GAP_PERIODS / P[P_RATE])
     bias = P[P_BIAS_GAIN] * mem[M_BIAS:M_BIAS + 3]
+    d2 = P[P_MBIAS_GAIN] * mem[M_D2:M_D2 + 3]
 
     # 2. airspeed reference and throttle (every mode)
     o = P_SPEED_PF
@@ -396,7 +479,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
             gate[i] = 1.0
     (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
      v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot, x1d_ddot, P[P_K1],
-                                P[P_K2], ki, v, rho, thrust, u0, bias, P[P_FD])
+                                P[P_K2], ki, v, rho, thrust, u0, bias, d2, P[P_FD])
     u_cmd = np.empty(3)
     for j in range(3):
         umax = ac[AC_UMAX + j]
@@ -411,9 +494,10 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
         lim = P[P_ILIM]
         mem[M_CHI + i] = min(max(chi[i] + dt * chi_dot[i], -lim), lim)
 
-    # Lyapunov rates along the model with the surfaces where they are (not where commanded)
+    # Lyapunov rates along the model (with the moment bias d2 it cancels) with the surfaces
+    # where they are (not where commanded)
     z1_dot = x1_dot - x1d_dot
-    z2_dot = f2b - x2d_dot
+    z2_dot = f2b + d2 - x2d_dot
     v1m, v2m = lyapunov_model_rates(z1, z2, chi, chi_dot, ki, z1_dot, z2_dot)
 
     out[O_DE] = u_cmd[0]
@@ -438,6 +522,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
         out[O_BIAS + i] = mem[M_BIAS + i]
         out[O_UDES + i] = u[i]
         out[O_X2D + i] = x2d[i]
+        out[O_D2 + i] = mem[M_D2 + i]
     out[O_ZV] = z_v
     out[O_CT] = c_t
     out[O_THRUST] = thrust

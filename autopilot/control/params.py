@@ -2,7 +2,8 @@
 
 Values are SI and radians (the MAVLink name table below exposes the same units). The defaults
 are one set of gains for every mode and flight condition: the paper's K1 = 5, K2 = 11,
-k_H = 1.5, k_V = 0.9 and the ERRATA prototype's prefilters, hedging and bias estimation.
+k_H = 1.5, k_V = 0.9, the ERRATA prototype's prefilters, hedging and force-coefficient bias
+estimation, and an on-line angular-acceleration (moment) bias estimate.
 """
 
 from __future__ import annotations
@@ -44,6 +45,13 @@ class ControlParams:
     (accelerometer minus on-board model) [s]."""
     bias_gain: float = 1.0
     """Share of the estimated force-coefficient biases the laws apply (0 disables) [-]."""
+    moment_bias_tau_s: float = 0.4
+    """Time constant of the low-passed angular-acceleration (moment) bias estimate
+    d2 = lowpass(x2_dot measured - on-board x2_dot at the measured surfaces), x2 = [p, q, r];
+    x2_dot measured from the difference of successive frames' body rates [s]."""
+    moment_bias_gain: float = 1.0
+    """Share of the estimated angular-acceleration bias d2 the law cancels as a known
+    disturbance (0 disables; the estimate still runs) [-]."""
     hedge_alpha: float = 1.0
     """Pseudo-control-hedging gain on the alpha reference (1 = full hedge) [-]."""
     hedge_beta: float = 0.0
@@ -164,8 +172,8 @@ class ControlParams:
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"{f.name}: must be a finite number, got {v!r}")
-        positive = ("control_rate_hz", "k1", "k2", "bias_tau_s", "x2d_dot_step_s",
-                    "inversion_tau_s", "k_h", "k_gamma", "k_v", "heading_gain",
+        positive = ("control_rate_hz", "k1", "k2", "bias_tau_s", "moment_bias_tau_s",
+                    "x2d_dot_step_s", "inversion_tau_s", "k_h", "k_gamma", "k_v", "heading_gain",
                     "integral_limit_rad_s", "integral_zone_rad", "climb_rate_default_mps",
                     "climb_rate_max_mps", "beta_max_rad", "roll_max_rad", "bank_max_rad",
                     "alt_acc_max", "mode_transfer_tau_s")
@@ -175,7 +183,8 @@ class ControlParams:
         for name in ("ki_alpha", "ki_beta", "ki_phi"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
-        for name in ("bias_gain", "hedge_alpha", "hedge_beta", "hedge_phi", "hedge_speed"):
+        for name in ("bias_gain", "moment_bias_gain", "hedge_alpha", "hedge_beta", "hedge_phi",
+                     "hedge_speed"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name}: must be in [0, 1], got {getattr(self, name)!r}")
         for axis in ("alpha", "beta", "phi", "nz", "alt", "speed"):
@@ -247,6 +256,8 @@ P_ILIM = _P_INDEX["integral_limit_rad_s"]
 P_IZONE = _P_INDEX["integral_zone_rad"]
 P_BIAS_TAU = _P_INDEX["bias_tau_s"]
 P_BIAS_GAIN = _P_INDEX["bias_gain"]
+P_MBIAS_TAU = _P_INDEX["moment_bias_tau_s"]
+P_MBIAS_GAIN = _P_INDEX["moment_bias_gain"]
 P_HEDGE = _P_INDEX["hedge_alpha"]  # hedge_alpha, hedge_beta, hedge_phi consecutive
 P_FD = _P_INDEX["x2d_dot_step_s"]
 P_ALPHA_PF = _P_INDEX["alpha_omega"]  # omega, zeta, rate, acc consecutive per axis
@@ -311,6 +322,8 @@ PARAM_TABLE: Mapping[str, ParamSpec] = MappingProxyType({
     "BS_I_ZONE": _p("integral_zone_rad", 1e-3, 0.5, "rad"),
     "BS_BIAS_TAU": _p("bias_tau_s", 0.02, 20.0, "s"),
     "BS_BIAS_GAIN": _p("bias_gain", 0.0, 1.0, "-"),
+    "BS_MBIAS_TAU": _p("moment_bias_tau_s", 0.02, 20.0, "s"),
+    "BS_MBIAS_GAIN": _p("moment_bias_gain", 0.0, 1.0, "-"),
     "BS_HEDGE_A": _p("hedge_alpha", 0.0, 1.0, "-"),
     "BS_HEDGE_B": _p("hedge_beta", 0.0, 1.0, "-"),
     "BS_HEDGE_P": _p("hedge_phi", 0.0, 1.0, "-"),

@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as _dialect
 
 from autopilot import protocol
@@ -201,6 +202,10 @@ class PlantFrameDecoder:
         try:
             if not isinstance(datagram, bytes):
                 datagram = bytes(datagram)
+            fast = self._fast(datagram)
+            if fast is not None:
+                out.append(fast)
+                return out
             frames, bad = self._deframer.split(datagram)
             out.extend(bad)
             parts: dict[int, tuple[Any, ...]] = {}
@@ -217,6 +222,28 @@ class PlantFrameDecoder:
             st.internal_errors += 1
             out.append(Rejected(RejectReason.INTERNAL_ERROR, repr(exc)))
         return out
+
+    def _fast(self, datagram: bytes) -> NavState | Rejected | None:
+        """The compiled path for a well-formed plant datagram; None: take the general path.
+
+        Builds the same wire tuples as the Deframer, so ``_nav`` -- and the result -- is the
+        same on both paths."""
+        from autopilot.mavlink.plantparse import ACT0, AOA0, N_VALUES, ODOMETRY0, parse_plant
+
+        ok, t, active, v = parse_plant(
+            np.frombuffer(datagram, dtype=np.uint8),
+            -1 if self._sysid is None else self._sysid,
+            -1 if self._compid is None else self._compid)
+        if not ok:
+            return None
+        self.stats.frames += 4
+        vals = v.tolist()
+        return self._nav({
+            _ID_SENSOR: (t, *vals[:ODOMETRY0]),
+            _ID_ODOMETRY: (t, *vals[ODOMETRY0:AOA0]),
+            _ID_AOA: (t, *vals[AOA0:ACT0]),
+            _ID_ACT: (t, active, *vals[ACT0:N_VALUES]),
+        })
 
     def _from_plant(self, sysid: int, compid: int) -> bool:
         return (self._sysid is None or sysid == self._sysid) and (

@@ -1,0 +1,223 @@
+"""The whole autopilot process, sans-IO: plant link + control laws + ground stations.
+
+``AutopilotNode`` is what ``autopilot.app`` wires to two UDP sockets:
+
+- :meth:`AutopilotNode.feed_plant`: a plant datagram (``sitl.link`` layout) -> NavState ->
+  :meth:`AutopilotCore.step` -> one HIL_ACTUATOR_CONTROLS echoing the frame's ``time_usec``,
+  queued for the sender of the frame (the autopilot is the plant's lockstep peer: exactly one
+  answer per decoded frame). The first frame resets the core (``initial_mode``); a frame
+  earlier than the last one (the plant's time base restarted) resets it in the present mode
+  and re-takes home;
+- :meth:`AutopilotNode.feed_gcs`: ground-station datagrams -> :class:`GcsEndpoint`;
+- :meth:`AutopilotNode.tick`: wall-clock duties, every few tens of ms: HEARTBEAT to the
+  ground stations and to the plant address (so that a plant that waits to learn its peer
+  hears from us; the plant ignores it), and plant-loss detection: no frame for
+  ``plant_timeout_s`` of WALL time (simulation time stops with the plant, so it cannot
+  measure its own absence) -> STATUSTEXT, HEARTBEAT CRITICAL, SYS_STATUS sensors unhealthy;
+  the core holds its state until frames return.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import all as mav
+
+from autopilot import protocol
+from autopilot.control.params import ControlParams
+from autopilot.core import ActuatorCommand, AutopilotCore
+from autopilot.mavlink import identity
+from autopilot.mavlink.codec import (
+    OtherMessage,
+    PlantFrameDecoder,
+    Rejected,
+    encode_actuator_controls,
+    nav_time_usec,
+)
+from autopilot.mavlink.gcs import GcsConfig, GcsEndpoint
+from autopilot.nav import NavState
+from autopilot.protocol import CustomMode
+
+__all__ = ["AutopilotNode", "NodeConfig"]
+
+Addr = Hashable
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Configuration of the autopilot process (built once by ``autopilot.cli``)."""
+
+    sim_addr: Addr = ("127.0.0.1", protocol.SIM_PORT)
+    """The plant's address (HEARTBEATs go there until and while it answers)."""
+    gcs: GcsConfig = field(default_factory=GcsConfig)
+    """Ground-station endpoint."""
+    params: ControlParams = field(default_factory=ControlParams)
+    """Initial control-law parameters."""
+    initial_mode: CustomMode = CustomMode.ATTITUDE
+    """Mode the core starts in at the first frame."""
+    plant_timeout_s: float = 1.0
+    """No plant frame for this long declares the plant link lost [s, wall clock]."""
+    plant_heartbeat_period_s: float = 1.0
+    """HEARTBEAT period towards the plant [s, wall clock]."""
+
+    def validate(self) -> NodeConfig:
+        self.gcs.validate()
+        self.params.validate()
+        if not self.plant_timeout_s > 0.0 or not self.plant_heartbeat_period_s > 0.0:
+            raise ValueError("plant_timeout_s and plant_heartbeat_period_s must be > 0")
+        return self
+
+
+class AutopilotNode:
+    """Sans-IO autopilot process (see the module docstring). Never raises from its inputs."""
+
+    def __init__(self, config: NodeConfig | None = None, core: AutopilotCore | None = None):
+        self.config = (config if config is not None else NodeConfig()).validate()
+        self.core = core if core is not None else AutopilotCore(self.config.params)
+        self.decoder = PlantFrameDecoder()
+        self.gcs = GcsEndpoint(self.core, self.config.gcs)
+        self.plant_rejected = 0
+        """Plant-link pieces dropped (bad CRC, garbage, incomplete frames...)."""
+        self.plant_ignored = 0
+        """Other valid messages on the plant socket."""
+        self.plant_losses = 0
+        """Times the plant link was declared lost."""
+        self.step_errors = 0
+        """Exceptions in the control step (a bug: the last command is held)."""
+        self.nonfinite_commands = 0
+        """Control steps whose command had a NaN/inf (a bug: the last finite one is held)."""
+        self._out: list[tuple[bytes, Addr]] = []
+        self._seq = 0
+        self._hb = mav.MAVLink(None, self.config.gcs.sysid, self.config.gcs.compid)
+        self._last_t: float | None = None
+        self._last_frame_wall = -math.inf
+        self._flying = False
+        self._lost = False
+        self._next_hb = -math.inf
+        self._last_cmd: ActuatorCommand | None = None
+
+    # --- views ------------------------------------------------------------------------
+    @property
+    def sim_time_s(self) -> float:
+        """Simulation time of the last plant frame [s] (0 before the first)."""
+        return self._last_t if self._last_t is not None else 0.0
+
+    @property
+    def flying(self) -> bool:
+        """True once plant frames have arrived."""
+        return self._flying
+
+    @property
+    def plant_lost(self) -> bool:
+        return self._lost
+
+    # --- inputs -----------------------------------------------------------------------
+    def feed_plant(self, datagram: bytes, addr: Addr, wall_time_s: float) -> None:
+        """One datagram on the plant socket."""
+        try:
+            for ev in self.decoder.feed(datagram):
+                if isinstance(ev, NavState):
+                    self._frame(ev, addr, wall_time_s)
+                elif isinstance(ev, Rejected):
+                    self.plant_rejected += 1
+                elif isinstance(ev, OtherMessage):
+                    self.plant_ignored += 1
+        except Exception:  # noqa: BLE001 - the socket loop must not die
+            self.step_errors += 1
+        self._publish_status()
+
+    def feed_gcs(self, datagram: bytes, addr: Addr, wall_time_s: float) -> None:
+        """One datagram on the ground-station socket."""
+        self.gcs.feed(datagram, addr, self.sim_time_s, wall_time_s)
+
+    def tick(self, wall_time_s: float) -> None:
+        """Wall-clock duties (call every few tens of ms)."""
+        try:
+            if self._flying and not self._lost and \
+                    wall_time_s - self._last_frame_wall > self.config.plant_timeout_s:
+                self._lost = True
+                self.plant_losses += 1
+                self._publish_status()
+                self.gcs.on_plant_lost(wall_time_s - self._last_frame_wall)
+            if wall_time_s >= self._next_hb:
+                self._next_hb = wall_time_s + self.config.plant_heartbeat_period_s
+                hb = identity.heartbeat(self.core.mode, self._flying, self._lost)
+                self._hb.seq = self._seq
+                self._out.append((hb.pack(self._hb), self.config.sim_addr))
+                self._seq = (self._seq + 1) & 0xFF
+        except Exception:  # noqa: BLE001
+            self.step_errors += 1
+        self.gcs.tick(wall_time_s)
+
+    def plant_datagrams(self) -> list[tuple[bytes, Addr]]:
+        """Datagrams for the plant (actuator frames, heartbeats), in order."""
+        out, self._out = self._out, []
+        return out
+
+    def gcs_datagrams(self) -> list[tuple[bytes, Addr]]:
+        """Datagrams for the ground stations, in order."""
+        return self.gcs.datagrams_to_send()
+
+    # --- internals --------------------------------------------------------------------
+    def _publish_status(self) -> None:
+        self.gcs.set_plant_status(self._flying, self._lost, self.plant_rejected,
+                                  self.decoder.stats.frames, self.plant_losses)
+
+    def _frame(self, nav: NavState, addr: Addr, wall: float) -> None:
+        core = self.core
+        t = nav.time_s
+        first = not core.is_reset
+        restarted = self._last_t is not None and t < self._last_t
+        if first or restarted:
+            try:
+                core.reset(nav, self.config.initial_mode if first else core.mode)
+            except ValueError:
+                self._reply(nav, addr, self._measured(nav))  # unusable first frame: hold
+                return
+        self._last_t = t
+        self._last_frame_wall = wall
+        self._flying = True
+        if self._lost:
+            self._lost = False
+            self.gcs.on_plant_regained(nav)
+        self._publish_status()
+        if first or restarted:
+            self.gcs.on_reset(nav, restarted)
+        try:
+            cmd, diag = core.step(nav)
+        except Exception:  # noqa: BLE001 - hold the last command rather than stop
+            self.step_errors += 1
+            self._reply(nav, addr, self._last_cmd or self._measured(nav))
+            return
+        if not _finite_command(cmd):  # a law bug: keep the plant flying on the last command
+            self.nonfinite_commands += 1
+            if self.nonfinite_commands == 1:
+                self.gcs.report(f"control law returned a non-finite command at t = "
+                                f"{t:.2f} s: holding the last finite one")
+            cmd = self._last_cmd or self._measured(nav)
+        self._last_cmd = cmd
+        self._reply(nav, addr, cmd)
+        self.gcs.on_step(nav, cmd, diag, wall)
+
+    @staticmethod
+    def _measured(nav: NavState) -> ActuatorCommand:
+        def f(x: float, d: float = 0.0) -> float:
+            return x if math.isfinite(x) else d
+
+        return ActuatorCommand(f(nav.elevator_rad), f(nav.aileron_rad), f(nav.rudder_rad),
+                               f(nav.throttle, 0.5))
+
+    def _reply(self, nav: NavState, addr: Addr, cmd: ActuatorCommand) -> None:
+        data = encode_actuator_controls(nav_time_usec(nav), cmd.elevator_rad, cmd.aileron_rad,
+                                        cmd.rudder_rad, cmd.throttle, self._seq,
+                                        sysid=self.config.gcs.sysid,
+                                        compid=self.config.gcs.compid)
+        self._seq = (self._seq + 1) & 0xFF
+        self._out.append((data, addr))
+
+
+def _finite_command(c: ActuatorCommand) -> bool:
+    return all(math.isfinite(v) for v in (c.elevator_rad, c.aileron_rad, c.rudder_rad,
+                                          c.throttle))

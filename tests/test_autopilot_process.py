@@ -1,0 +1,360 @@
+"""``f16-autopilot`` as a real process: with ``f16-sitl serve`` over loopback UDP, ephemeral
+ports, a pymavlink ground station on a plain socket.
+
+Every process is started in its own session and stopped (SIGTERM/SIGINT, then SIGKILL) by
+the fixtures, whatever the test's outcome.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import queue
+import random
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import all as mav
+
+PY = sys.executable
+
+
+class Proc:
+    """A child process whose stderr is collected line by line (for readiness and checks)."""
+
+    def __init__(self, args: list[str], env: dict[str, str] | None = None,
+                 stdin: Any = subprocess.DEVNULL, merge_stdout: bool = False) -> None:
+        self.args = args
+        self.p = subprocess.Popen(
+            args, stdin=stdin, stdout=subprocess.PIPE if merge_stdout else subprocess.DEVNULL,
+            stderr=subprocess.STDOUT if merge_stdout else subprocess.PIPE, text=True,
+            env=env, start_new_session=True, bufsize=1)
+        self.lines: list[str] = []
+        self._q: queue.Queue[str] = queue.Queue()
+        stream = self.p.stdout if merge_stdout else self.p.stderr
+        self._t = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._t.start()
+
+    def _read(self, stream: Any) -> None:
+        for line in stream:
+            line = line.rstrip("\n")
+            self.lines.append(line)
+            self._q.put(line)
+
+    def wait_line(self, pattern: str, timeout: float = 20.0) -> re.Match[str]:
+        rx = re.compile(pattern)
+        end = time.monotonic() + timeout
+        for line in list(self.lines):
+            if m := rx.search(line):
+                return m
+        while time.monotonic() < end:
+            try:
+                line = self._q.get(timeout=0.05)
+            except queue.Empty:
+                if self.p.poll() is not None and self._q.empty():
+                    break
+                continue
+            if m := rx.search(line):
+                return m
+        raise AssertionError(f"no line matching {pattern!r} from {self.args[:4]}: "
+                             f"{self.lines[-20:]}")
+
+    def stop(self, sig: int = signal.SIGTERM, timeout: float = 8.0) -> int | None:
+        """Signal, wait, SIGKILL the process group if it hangs. Returns the exit status."""
+        if self.p.poll() is None:
+            try:
+                self.p.send_signal(sig)
+                self.p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                pass
+        if self.p.poll() is None:
+            try:
+                os.killpg(self.p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.p.wait(5)
+        self._t.join(2)
+        return self.p.returncode
+
+
+def start_plant(speed: str = "1", altitude_m: float = 4500.0, airspeed_mps: float = 175.0
+                ) -> tuple[Proc, int]:
+    plant = Proc([PY, "-m", "sitl.cli", "serve", "--altitude-m", str(altitude_m),
+                  "--airspeed-mps", str(airspeed_mps), "--listen", "127.0.0.1:0",
+                  "--speed", speed, "--quiet"])
+    port = int(plant.wait_line(r"listening on 127\.0\.0\.1:(\d+)").group(1))
+    return plant, port
+
+
+def start_autopilot(*args: str, env: dict[str, str] | None = None) -> tuple[Proc, int]:
+    ap = Proc([PY, "-m", "autopilot.cli", *args], env=env)
+    port = int(ap.wait_line(r"ground-station port 127\.0\.0\.1:(\d+)").group(1))
+    return ap, port
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Station:
+    """A pymavlink ground station on a UDP socket."""
+
+    def __init__(self, port: int = 0) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", port))
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.mav = mav.MAVLink(None, 255, 190)
+        self.mav.robust_parsing = True
+        self.peer: tuple[str, int] | None = None
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def send(self, msg: Any, to: tuple[str, int] | None = None) -> None:
+        addr = to or self.peer
+        assert addr is not None, "no autopilot address yet"
+        self.sock.sendto(msg.pack(self.mav), addr)
+        self.mav.seq = (self.mav.seq + 1) % 256
+
+    def send_raw(self, data: bytes, to: tuple[str, int] | None = None) -> None:
+        addr = to or self.peer
+        assert addr is not None
+        self.sock.sendto(data, addr)
+
+    def messages(self, seconds: float) -> Iterator[Any]:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except TimeoutError:
+                continue
+            if self.peer is None:
+                self.peer = addr
+            for m in self.mav.parse_buffer(data) or []:
+                if m.get_type() != "BAD_DATA":
+                    yield m
+
+    def wait(self, kind: str, pred: Callable[[Any], bool] = lambda m: True,
+             timeout: float = 10.0) -> Any:
+        for m in self.messages(timeout):
+            if m.get_type() == kind and pred(m):
+                return m
+        raise AssertionError(f"no {kind} within {timeout} s")
+
+    def collect(self, seconds: float) -> list[Any]:
+        return list(self.messages(seconds))
+
+    def command(self, command: int, *params: float, timeout: float = 5.0) -> int:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(mav.MAVLink_command_long_message(1, 1, command, 0, *p))
+        return self.wait("COMMAND_ACK", lambda m: m.command == command, timeout).result
+
+
+class Pair:
+    def __init__(self, speed: str, *ap_args: str) -> None:
+        self.station = Station()
+        self.plant, self.plant_port = start_plant(speed)
+        self.ap, self.ap_port = start_autopilot("--sim", f"127.0.0.1:{self.plant_port}",
+                                                "--gcs", f"127.0.0.1:{self.station.port}",
+                                                *ap_args)
+        self.station.wait("HEARTBEAT", timeout=10.0)
+
+    def close(self) -> tuple[int | None, int | None]:
+        rc_ap = self.ap.stop(signal.SIGTERM)
+        rc_plant = self.plant.stop(signal.SIGINT)
+        self.station.close()
+        return rc_ap, rc_plant
+
+
+@pytest.fixture
+def pair_factory():
+    pairs: list[Pair] = []
+
+    def make(speed: str = "1", *ap_args: str) -> Pair:
+        p = Pair(speed, *ap_args)
+        pairs.append(p)
+        return p
+
+    yield make
+    for p in pairs:
+        p.close()
+
+
+# --- tests ----------------------------------------------------------------------------
+def test_two_processes_fly_through_the_wire(pair_factory):
+    pr = pair_factory("5")
+    st = pr.station
+    hb = st.wait("HEARTBEAT", lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert (hb.type, hb.autopilot, hb.custom_mode) == (mav.MAV_TYPE_FIXED_WING,
+                                                       mav.MAV_AUTOPILOT_GENERIC, 1)
+    assert hb.system_status == mav.MAV_STATE_ACTIVE
+    att = st.wait("ATTITUDE")
+    assert abs(att.roll) < 0.1
+    # parameters
+    st.send(mav.MAVLink_param_request_list_message(1, 1))
+    from autopilot.control.params import PARAM_TABLE
+
+    values = {}
+    for m in st.messages(3.0):
+        if m.get_type() == "PARAM_VALUE":
+            values[m.param_id] = m
+            if len(values) == len(PARAM_TABLE):
+                break
+    assert len(values) == len(PARAM_TABLE)
+    st.send(mav.MAVLink_param_set_message(1, 1, b"BS_K1", 6.0, mav.MAV_PARAM_TYPE_REAL32))
+    assert st.wait("PARAM_VALUE", lambda m: m.param_id == "BS_K1").param_value == 6.0
+    st.send(mav.MAVLink_param_set_message(1, 1, b"BS_K1", 99.0, mav.MAV_PARAM_TYPE_REAL32))
+    assert st.wait("PARAM_VALUE", lambda m: m.param_id == "BS_K1").param_value == 6.0
+    # modes and targets
+    assert st.command(mav.MAV_CMD_DO_SET_MODE, 1, 3) == mav.MAV_RESULT_ACCEPTED
+    st.wait("HEARTBEAT", lambda m: m.custom_mode == 3)
+    start_alt = st.wait("VFR_HUD").alt
+    assert st.command(mav.MAV_CMD_DO_CHANGE_ALTITUDE, start_alt + 150.0, 0) \
+        == mav.MAV_RESULT_ACCEPTED
+    assert st.command(mav.MAV_CMD_DO_CHANGE_SPEED, 0, 180.0, -1) == mav.MAV_RESULT_ACCEPTED
+    assert st.command(mav.MAV_CMD_DO_CHANGE_SPEED, 0, math.nan) == mav.MAV_RESULT_DENIED
+    assert st.command(4242) == mav.MAV_RESULT_UNSUPPORTED
+    ref = st.wait("NAMED_VALUE_FLOAT", lambda m: m.name == "ALT_REF"
+                  and m.value > start_alt + 40.0, timeout=10.0)
+    assert ref.value <= start_alt + 150.5
+    hud = st.wait("VFR_HUD", lambda m: m.alt > start_alt + 20.0, timeout=10.0)
+    assert hud.climb > 0.0
+    rc_ap, rc_plant = pr.close()
+    assert rc_ap == 0 and rc_plant == 0
+
+
+def test_garbage_over_udp_is_counted_and_telemetry_flows(pair_factory):
+    pr = pair_factory("2")
+    st = pr.station
+    st.wait("ATTITUDE")
+    rng = random.Random(3)
+    good = mav.MAVLink_param_request_read_message(1, 1, b"BS_K1", -1).pack(st.mav)
+    for i in range(2000):
+        kind = i % 3
+        if kind == 0:
+            data = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 120)))
+        elif kind == 1:
+            data = good[:-1] + bytes([good[-1] ^ 0x55])
+        else:
+            data = good[: rng.randrange(1, len(good))]
+        st.send_raw(data)
+        if i % 50 == 49:
+            time.sleep(0.005)  # stay below the socket's receive buffer: count, not overflow
+    msgs = st.collect(1.0)
+    att = [m for m in msgs if m.get_type() == "ATTITUDE"]
+    assert len(att) >= 20, "ATTITUDE keeps flowing (40/s at 2x)"
+    ss = st.wait("SYS_STATUS", lambda m: m.errors_comm >= 1900, timeout=3.0)
+    assert ss.errors_count2 >= 1900 and ss.drop_rate_comm > 0
+    assert pr.ap.p.poll() is None
+
+
+def test_plant_loss_is_reported_and_held(pair_factory):
+    pr = pair_factory("1")
+    st = pr.station
+    st.wait("ATTITUDE")
+    assert pr.plant.stop(signal.SIGTERM) == 0
+    t0 = time.monotonic()
+    txt = st.wait("STATUSTEXT", lambda m: "plant link lost" in m.text, timeout=4.0)
+    assert time.monotonic() - t0 < 3.0
+    assert txt.severity == mav.MAV_SEVERITY_CRITICAL
+    hb = st.wait("HEARTBEAT", lambda m: m.system_status == mav.MAV_STATE_CRITICAL, timeout=3.0)
+    assert hb.custom_mode == 1
+    ss = st.wait("SYS_STATUS", timeout=3.0)
+    assert ss.errors_count4 == 1 and not ss.onboard_control_sensors_health & 1
+    assert pr.ap.p.poll() is None, "the autopilot keeps running"
+
+
+def test_manual_control_failsafe_runs_on_sim_time(pair_factory):
+    pr = pair_factory("10")
+    st = pr.station
+    st.wait("ATTITUDE")
+    assert st.command(mav.MAV_CMD_DO_SET_MODE, 1, 2) == mav.MAV_RESULT_ACCEPTED
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        st.send(mav.MAVLink_manual_control_message(1, 0, 0, 32767, 0, 0))
+        time.sleep(0.01)
+    t_last = time.monotonic()
+    txt = st.wait("STATUSTEXT", lambda m: m.text.startswith("failsafe:"), timeout=5.0)
+    wall = time.monotonic() - t_last
+    assert wall < 0.6, f"1 s of sim time at 10x should take ~0.1 s of wall time, took {wall}"
+    assert "(sim)" in txt.text
+    st.wait("HEARTBEAT", lambda m: m.custom_mode == 3, timeout=3.0)
+
+
+def test_gcs_listen_serves_stations_that_connect_out():
+    ap, port = start_autopilot("--sim", f"127.0.0.1:{free_udp_port()}", "--gcs", "none",
+                               "--gcs-listen", "127.0.0.1:0")
+    a, b = Station(), Station()
+    try:
+        for s in (a, b):
+            s.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3), ("127.0.0.1", port))
+        for s in (a, b):
+            hb = s.wait("HEARTBEAT", timeout=5.0)
+            assert hb.system_status == mav.MAV_STATE_STANDBY, "no plant: standby"
+            assert s.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION) \
+                == mav.MAV_RESULT_ACCEPTED
+            assert s.wait("AUTOPILOT_VERSION").capabilities & \
+                mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        assert ap.stop(signal.SIGINT) == 0
+    finally:
+        ap.stop(signal.SIGKILL)
+        a.close()
+        b.close()
+
+
+def test_port_taken_is_a_clear_error():
+    blocker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    blocker.bind(("127.0.0.1", 0))
+    port = blocker.getsockname()[1]
+    try:
+        p = subprocess.run([PY, "-m", "autopilot.cli", "--gcs", "none", "--gcs-listen",
+                            f"127.0.0.1:{port}"], capture_output=True, text=True, timeout=30)
+        assert p.returncode not in (0, None)
+        assert "cannot bind" in p.stderr and str(port) in p.stderr
+        assert "Traceback" not in p.stderr
+    finally:
+        blocker.close()
+
+
+def test_bad_arguments_exit_2():
+    p = subprocess.run([PY, "-m", "autopilot.cli", "--sim", "nohostport"],
+                       capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2 and "HOST:PORT" in p.stderr
+
+
+def test_instance_shifts_ports():
+    from autopilot.cli import build_parser, config_from_args
+
+    cfg = config_from_args(build_parser().parse_args(["--instance", "2"]))
+    assert cfg.node.sim_addr == ("127.0.0.1", 4580)
+    assert cfg.node.gcs.targets == (("127.0.0.1", 14570), ("127.0.0.1", 14560))
+    cfg = config_from_args(build_parser().parse_args(
+        ["--instance", "1", "--gcs", "127.0.0.1:20000", "--gcs-listen", "0.0.0.0:0"]))
+    assert cfg.node.gcs.targets == (("127.0.0.1", 20010),)
+    assert cfg.gcs_listen == ("0.0.0.0", 0)
+
+
+def test_write_mode_map(tmp_path):
+    from autopilot.cli import main
+
+    target = tmp_path / ".pymavlink" / "custom_mode_map.json"
+    target.parent.mkdir()
+    target.write_text('{"2": {"0": "STABILIZE"}}')
+    assert main(["--write-mode-map", str(target)]) == 0
+    import json
+
+    assert json.loads(target.read_text()) == {
+        "2": {"0": "STABILIZE"}, "1": {"1": "ATTITUDE", "2": "PILOT", "3": "AUTOPILOT"}}
