@@ -17,6 +17,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from gcs_tools import gcs_commands
+
 EXIT_OK = 0
 EXIT_FAILED = 1
 """The run stopped (refused command, diverged flight)."""
@@ -101,6 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_simulate(sub)
     _add_record(sub)
+    gcs_commands.register(sub)  # status, mode, altitude, speed, attitude, nz, param, ...
     return parser
 
 
