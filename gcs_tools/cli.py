@@ -4,6 +4,10 @@ Subcommands:
 - ``simulate SCENARIO.yaml --out DIR``: fly a scenario offline (plant and autopilot in one
   process, through the MAVLink codec) and write ``timeseries.csv``, ``metrics.json`` and
   figures.
+- ``run SCENARIO.yaml --launch [--speed N|max] --out DIR``: start ``f16-sitl serve`` and
+  ``f16-autopilot`` on ephemeral ports, fly the scenario's commands over MAVLink as a ground
+  station at exact simulation steps (``gcs_tools.launcher``), stop both, and write the same
+  outputs as ``simulate`` (bit for bit the same ``timeseries.csv``).
 - ``record --connect HOST:PORT --out FILE.rrd [--tlog FILE.tlog] [--serve|--spawn]``: be a
   ground station of a running autopilot and record its telemetry to Rerun (and a tlog).
 
@@ -15,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 from pathlib import Path
 
 from gcs_tools import gcs_commands
@@ -58,6 +63,54 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_simulate)
 
 
+def _run(args: argparse.Namespace) -> int:
+    from gcs_tools.launcher import LaunchConfig, LaunchError, launch
+    from gcs_tools.scenario import ScenarioError, load_scenario
+    from gcs_tools.simulate import SimulationError, write_outputs
+
+    if not args.launch:
+        print("f16-gcs run: only --launch is implemented (start both processes)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        from sitl.clock import parse_speed
+
+        parse_speed(args.speed)
+        scenario = load_scenario(args.scenario)
+        result = launch(scenario, args.out / "logs", LaunchConfig(speed=args.speed),
+                        say=lambda s: print(f"f16-gcs run: {s}", file=sys.stderr))
+    except (ScenarioError, ValueError) as e:
+        print(f"f16-gcs run: invalid input:\n{e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SimulationError as e:
+        print(f"f16-gcs run: {e}", file=sys.stderr)
+        if e.result is not None and e.result.rows >= 1:
+            out = write_outputs(e.result, args.out, figures=False)
+            print(f"partial record ({e.result.rows} rows) written to {out}", file=sys.stderr)
+        return EXIT_FAILED
+    except (LaunchError, OSError) as e:
+        print(f"f16-gcs run: error: {e}", file=sys.stderr)
+        return EXIT_FAILED
+    out = write_outputs(result, args.out, figures=not args.no_figures)
+    print(f"{scenario.name}: {result.rows} steps ({scenario.duration_s:g} s) over UDP at "
+          f"speed {args.speed} -> {out}")
+    return EXIT_OK
+
+
+def _add_run(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="fly a scenario through the real plant and autopilot "
+                       "processes (--launch), write CSV, metrics, figures",
+                       description="Start f16-sitl serve and f16-autopilot on ephemeral ports, "
+                       "fly the scenario's commands over MAVLink at exact simulation steps, "
+                       "and write the same outputs as simulate.")
+    p.add_argument("scenario", type=Path, help="scenario YAML file")
+    p.add_argument("--launch", action="store_true", help="start both processes (required)")
+    p.add_argument("--speed", default="max", help="plant pacing: 1, N or max (max)")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--no-figures", action="store_true", help="CSV and metrics only")
+    p.set_defaults(func=_run)
+
+
 def _record(args: argparse.Namespace) -> int:
     from gcs_tools.tlog import record_udp
 
@@ -66,7 +119,7 @@ def _record(args: argparse.Namespace) -> int:
         print("f16-gcs record: nothing to record to: give --out, --tlog, --serve or --spawn",
               file=sys.stderr)
         return EXIT_BAD_INPUT
-    open_kwargs: dict[str, object] = {}
+    open_kwargs: dict[str, Any] = {}
     if args.serve:
         open_kwargs.update(serve=True, grpc_port=args.grpc_port, web_port=args.web_port)
     if args.spawn:
@@ -102,6 +155,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="f16-gcs", description="F-16 SITL ground station.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_simulate(sub)
+    _add_run(sub)
     _add_record(sub)
     gcs_commands.register(sub)  # status, mode, altitude, speed, attitude, nz, param, ...
     return parser
