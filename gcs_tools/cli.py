@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 from gcs_tools import gcs_commands
 
@@ -91,6 +91,9 @@ def _run(args: argparse.Namespace) -> int:
     except (LaunchError, OSError) as e:
         print(f"f16-gcs run: error: {e}", file=sys.stderr)
         return EXIT_FAILED
+    except KeyboardInterrupt:  # both processes were stopped by launch()
+        print("f16-gcs run: interrupted; both processes stopped", file=sys.stderr)
+        return 130
     out = write_outputs(result, args.out, figures=not args.no_figures)
     print(f"{scenario.name}: {result.rows} steps ({scenario.duration_s:g} s) over UDP at "
           f"speed {args.speed} -> {out}")
