@@ -7,6 +7,9 @@
 
 Everything else (decoding, the laws, telemetry, failsafes) is in the sans-IO node; this
 module only moves bytes and calls :meth:`AutopilotNode.tick` every ``tick_s`` of wall time.
+With ``AppConfig.log_csv`` it also writes the node's step records (:data:`LOG_COLUMNS`, one
+row per flown frame, floats in ``repr`` form so they read back exactly); the launcher
+(``gcs_tools.launcher``) merges that log with the plant's into the offline loop's CSV.
 ICMP "port unreachable" (a ground station not running yet) is ignored.
 """
 
@@ -14,16 +17,66 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
+import enum
+import json
 import signal
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-from autopilot.mavlink.node import AutopilotNode, NodeConfig
+from autopilot.core import _DIAG_SCALARS
+from autopilot.mavlink.node import AutopilotNode, CommandRecord, NodeConfig, StepRecord
 
-__all__ = ["AppConfig", "BindError", "format_addr", "serve"]
+__all__ = ["LOG_COLUMNS", "AppConfig", "BindError", "StepLog", "format_addr", "serve"]
+
+LOG_NAV_FIELDS: tuple[str, ...] = ("p_rps", "q_rps", "r_rps", "north_m", "east_m",
+                                   "altitude_m")
+"""NavState fields in the step log (``nav_`` prefixed), as the autopilot decoded them."""
+LOG_COMMAND_FIELDS: tuple[str, ...] = ("elevator_rad", "aileron_rad", "rudder_rad", "throttle")
+"""ActuatorCommand fields in the step log (``cmd_`` prefixed)."""
+LOG_COLUMNS: tuple[str, ...] = (
+    ("time_usec", "mode") + tuple(_DIAG_SCALARS)
+    + tuple(f"nav_{f}" for f in LOG_NAV_FIELDS) + tuple(f"cmd_{f}" for f in LOG_COMMAND_FIELDS))
+"""Columns of the step log: time, mode name, every scalar diagnostic (SI), nav, command."""
+
+
+class StepLog:
+    """The ``--log-csv`` writer: one row per :class:`StepRecord`, header first; command
+    datagrams (:class:`CommandRecord`) go to ``FILE.commands.jsonl`` (targets before and
+    after, floats exact)."""
+
+    def __init__(self, path: Path) -> None:
+        self._f = path.open("w", encoding="utf-8", newline="")
+        self._f.write(",".join(LOG_COLUMNS) + "\n")
+        self._c = Path(str(path) + ".commands.jsonl").open("w", encoding="utf-8")
+
+    def write_commands(self, records: list[CommandRecord]) -> None:
+        for r in records:
+            self._c.write(json.dumps({"time_usec": r.time_usec, "before": _targets(r.before),
+                                      "after": _targets(r.after)}) + "\n")
+
+    def write(self, records: list[StepRecord]) -> None:
+        w = self._f.write
+        for r in records:
+            d, n, c = r.diagnostics, r.nav, r.command
+            vals = [str(r.time_usec), d.mode.name]
+            vals += [repr(float(getattr(d, k))) for k in _DIAG_SCALARS]
+            vals += [repr(float(getattr(n, k))) for k in LOG_NAV_FIELDS]
+            vals += [repr(float(getattr(c, k))) for k in LOG_COMMAND_FIELDS]
+            w(",".join(vals) + "\n")
+
+    def close(self) -> None:
+        self._f.close()
+        self._c.close()
+
+
+def _targets(t: Any) -> dict[str, Any]:
+    return {f.name: (getattr(t, f.name).name if isinstance(getattr(t, f.name), enum.Enum)
+                     else getattr(t, f.name)) for f in dataclasses.fields(t)}
 
 
 @dataclass(frozen=True)
@@ -40,6 +93,8 @@ class AppConfig:
     """Local host of the plant socket (ephemeral port)."""
     tick_s: float = 0.02
     """Period of the wall-clock duties [s]."""
+    log_csv: Path | None = None
+    """Write the step log (:data:`LOG_COLUMNS`) here; needs ``node.record``."""
 
 
 class BindError(OSError):
@@ -74,8 +129,12 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
     say = log if log is not None else (lambda s: print(s, file=sys.stderr, flush=True))
     transports: dict[str, asyncio.DatagramTransport] = {}
     errors = {"n": 0}
+    step_log = StepLog(config.log_csv) if config.log_csv is not None else None
 
     def flush() -> None:
+        if step_log is not None:
+            step_log.write(node.take_records())
+            step_log.write_commands(node.take_command_records())
         sim = transports.get("sim")
         gcs = transports.get("gcs")
         if sim is not None:
@@ -135,6 +194,10 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
                 loop.remove_signal_handler(sig)
         for t in transports.values():
             t.close()
+        if step_log is not None:
+            step_log.write(node.take_records())
+            step_log.write_commands(node.take_command_records())
+            step_log.close()
 
 
 def _sendto(transport: asyncio.DatagramTransport, data: bytes, addr: Any) -> None:

@@ -86,6 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--manual-timeout-s", type=float, default=1.0,
                    help="MANUAL_CONTROL silence in PILOT that engages AUTOPILOT "
                         "[s, simulation time] (1)")
+    p.add_argument("--log-csv", type=Path, default=None, metavar="FILE",
+                   help="write one row per flown plant frame (simulation time, mode, "
+                        "diagnostics, decoded state, command) to FILE")
+    p.add_argument("--prime-first-frame", action="store_true",
+                   help="take the first plant frame for the reset only and fly it when the "
+                        "plant sends it again (a launcher's t = 0 commands go in between)")
     p.add_argument("--write-mode-map", nargs="?", const=str(DEFAULT_MODE_MAP_PATH),
                    default=None, metavar="PATH",
                    help="install the MAVProxy mode map (default ~/.pymavlink/"
@@ -148,10 +154,13 @@ def config_from_args(args: argparse.Namespace):  # -> autopilot.app.AppConfig
     gcs = GcsConfig(targets=tuple(dict.fromkeys(targets)), origin=origin,
                     manual_timeout_s=args.manual_timeout_s, instance=args.instance)
     node = NodeConfig(sim_addr=sim, gcs=gcs, initial_mode=CustomMode[args.mode],
-                      plant_timeout_s=args.plant_timeout_s)
+                      plant_timeout_s=args.plant_timeout_s,
+                      prime_first_frame=args.prime_first_frame,
+                      record=args.log_csv is not None)
     loopback = all(h in ("127.0.0.1", "localhost", "::1") for h, _ in targets)
     return AppConfig(node=node.validate(), gcs_listen=listen,
-                     gcs_bind_host="127.0.0.1" if loopback else "0.0.0.0")
+                     gcs_bind_host="127.0.0.1" if loopback else "0.0.0.0",
+                     log_csv=args.log_csv)
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -186,6 +195,9 @@ def main(argv: list[str] | None = None) -> int:
     except BindError as e:
         print(f"f16-autopilot: error: {e}", file=sys.stderr)
         return 3
+    except OSError as e:  # the step log cannot be written
+        print(f"f16-autopilot: error: {e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:  # a signal before the handlers were installed
         return 0
     finally:

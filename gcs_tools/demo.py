@@ -1,5 +1,8 @@
-"""``python -m gcs_tools.demo [--out out/demo]``: the plant demo, then the paper's four
-scenarios flown offline, with their key metrics against the paper-derived targets.
+"""``python -m gcs_tools.demo [--out out/demo] [--offline]``: the plant demo, then the
+paper's four scenarios flown through the real processes (``f16-gcs run --launch --speed
+max``: ``f16-sitl serve`` + ``f16-autopilot`` over UDP, commands from a MAVLink ground
+station at exact simulation steps; ``--offline``: the in-process loop, the same numbers bit
+for bit), with their key metrics against the paper-derived targets.
 
 The PASS/FAIL column reports what the laws achieved on this plant; nothing is asserted and
 the exit status is 0 whenever every scenario flew to its end (1 if one stopped).
@@ -123,8 +126,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenarios", type=Path, default=Path("scenarios"),
                         help="directory of the paper scenario files")
     parser.add_argument("--skip-plant", action="store_true", help="skip the plant demo")
+    parser.add_argument("--offline", action="store_true",
+                        help="fly in-process (f16-gcs simulate) instead of launching both "
+                        "processes")
     args = parser.parse_args(argv)
 
+    import time
+
+    from gcs_tools.launcher import LaunchConfig, LaunchError, launch
     from gcs_tools.scenario import load_scenario
     from gcs_tools.simulate import SimulationError, simulate, write_outputs
 
@@ -138,8 +147,16 @@ def main(argv: list[str] | None = None) -> int:
     for name in PAPER_SCENARIOS:
         scenario = load_scenario(args.scenarios / f"{name}.yaml")
         out_dir = args.out / name
+        t0 = time.monotonic()
         try:
-            result = simulate(scenario, progress=True)
+            if args.offline:
+                result = simulate(scenario, progress=True)
+            else:
+                result = launch(scenario, out_dir / "logs", LaunchConfig(speed="max"))
+        except LaunchError as e:
+            print(f"{name}: LAUNCH FAILED: {e}")
+            status = 1
+            continue
         except SimulationError as e:
             print(f"{name}: STOPPED: {e}")
             if e.result is not None and e.result.rows >= 1:
@@ -147,8 +164,9 @@ def main(argv: list[str] | None = None) -> int:
             status = 1
             continue
         write_outputs(result, out_dir)
-        print(f"{name} ({scenario.duration_s:g} s, trim alpha "
-              f"{result.metrics['alpha_trim_deg']:.3f} deg) -> {out_dir}")
+        how = "offline" if args.offline else "over UDP, --speed max"
+        print(f"{name} ({scenario.duration_s:g} s {how} in {time.monotonic() - t0:.1f} s, "
+              f"trim alpha {result.metrics['alpha_trim_deg']:.3f} deg) -> {out_dir}")
         for c in checks_for(name, result.metrics):
             print(c.line())
             totals[0 if c.passed else 1] += 1

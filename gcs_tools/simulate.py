@@ -95,7 +95,8 @@ class AppliedCommand:
     result: str
     """Handler result name."""
     reason: str
-    """Handler reason text."""
+    """Handler reason text of a refusal (empty when accepted: over MAVLink a STATUSTEXT
+    reason comes only with a refusal, and both paths record the same)."""
 
 
 @dataclass(frozen=True)
@@ -127,29 +128,132 @@ class SimulationResult:
         return len(self.modes)
 
 
+def f32(v: float | None) -> float | None:
+    """``v`` as a float32 COMMAND_LONG parameter carries it (None stays None)."""
+    return None if v is None else float(np.float32(v))
+
+
+def _f32(v: float) -> float:
+    return float(np.float32(v))
+
+
 def _commands_of(step: CommandStep, index: int, alpha_trim_deg: float) -> list[Any]:
-    """The typed handler commands of a scenario entry, mode first."""
+    """The typed handler commands of a scenario entry, mode first, with every value rounded
+    to float32 as a MAVLink command parameter carries it (so the offline loop and a ground
+    station over UDP give the handler the same numbers)."""
     from autopilot import commands as ac
     from autopilot.protocol import CustomMode
 
     out: list[Any] = []
     if step.mode is not None:
         out.append(ac.SetMode(int(CustomMode[step.mode])))
-    alpha = resolve_alpha(step, alpha_trim_deg, index)
+    alpha = f32(resolve_alpha(step, alpha_trim_deg, index))
+    beta, roll = f32(step.beta_deg), f32(step.roll_deg)
     if step.nz_g is not None:
-        out.append(ac.SetLoadFactor(step.nz_g, step.roll_deg))
-    elif alpha is not None or step.beta_deg is not None or step.roll_deg is not None:
-        out.append(ac.SetAttitudeTarget(alpha, step.beta_deg, step.roll_deg))
+        out.append(ac.SetLoadFactor(_f32(step.nz_g), roll))
+    elif alpha is not None or beta is not None or roll is not None:
+        out.append(ac.SetAttitudeTarget(alpha, beta, roll))
     if step.altitude_m is not None:
-        out.append(ac.SetAltitude(step.altitude_m, step.climb_rate_mps))
+        rate = None if step.climb_rate_mps is None else f32(abs(step.climb_rate_mps))
+        out.append(ac.SetAltitude(_f32(step.altitude_m), rate))
     if step.airspeed_mps is not None:
-        out.append(ac.SetAirspeed(step.airspeed_mps))
+        out.append(ac.SetAirspeed(_f32(step.airspeed_mps)))
     if step.heading_deg is not None:
-        out.append(ac.SetHeading(step.heading_deg))
+        out.append(ac.SetHeading(_f32(step.heading_deg)))
     return out
 
 
-def _target_changes(step: CommandStep, index: int, t_s: float, alpha: float | None,
+def plan_commands(scenario: Scenario, alpha_trim_deg: float
+                  ) -> list[tuple[int, CommandStep, float | None, list[Any]]]:
+    """``(index, entry, alpha target [deg] as sent, typed commands)`` per scenario entry,
+    all resolved before flying (a bad alpha offset is refused up front)."""
+    return [(i, c, f32(resolve_alpha(c, alpha_trim_deg, i)), _commands_of(c, i, alpha_trim_deg))
+            for i, c in enumerate(scenario.commands)]
+
+
+def step_usec(at_s: float) -> int:
+    """The control step time [us] at which an entry at ``at_s`` is applied: the first
+    ``k * CONTROL_PERIOD_USEC >= round(at_s * 1e6)``."""
+    t = round(at_s * 1e6)
+    return -(-t // CONTROL_PERIOD_USEC) * CONTROL_PERIOD_USEC
+
+
+def fill_plant_columns(row: np.ndarray, x: np.ndarray, u: np.ndarray, y: np.ndarray) -> None:
+    """The measured columns of one row from the TRUE plant state ``x``, the controls ``u``
+    applied over the period before it and ``y = plant_outputs(x, u, params)``."""
+    from sitl.plant import (
+        Y_ALPHA,
+        Y_ALT,
+        Y_BETA,
+        Y_CLIMB,
+        Y_FZ,
+        Y_MACH,
+        Y_PHI,
+        Y_PSI,
+        Y_THETA,
+        Y_VT,
+    )  # fmt: skip
+
+    row[_COL["alpha_deg"]] = y[Y_ALPHA] * _R2D
+    row[_COL["beta_deg"]] = y[Y_BETA] * _R2D
+    row[_COL["phi_deg"]] = y[Y_PHI] * _R2D
+    row[_COL["theta_deg"]] = y[Y_THETA] * _R2D
+    row[_COL["psi_deg"]] = y[Y_PSI] * _R2D
+    row[_COL["p_deg_s"]] = x[10] * _R2D
+    row[_COL["q_deg_s"]] = x[11] * _R2D
+    row[_COL["r_deg_s"]] = x[12] * _R2D
+    row[_COL["airspeed_mps"]] = y[Y_VT]
+    row[_COL["altitude_m"]] = y[Y_ALT]
+    row[_COL["climb_rate_mps"]] = y[Y_CLIMB]
+    row[_COL["nz_g"]] = -y[Y_FZ] / _G0
+    row[_COL["elevator_deg"]] = x[14] * _R2D
+    row[_COL["aileron_deg"]] = x[15] * _R2D
+    row[_COL["rudder_deg"]] = x[16] * _R2D
+    row[_COL["lef_deg"]] = x[17] * _R2D
+    row[_COL["throttle"]] = min(max(u[0], 0.0), 1.0)
+    row[_COL["power_pct"]] = x[13]
+    row[_COL["mach"]] = y[Y_MACH]
+
+
+def fill_autopilot_columns(row: np.ndarray, t_s: float, diag: Any, cmd: Any) -> None:
+    """The time, ``*_ref``, lyapunov and ``*_cmd`` columns of one row from the autopilot's
+    diagnostics and command (anything with their attribute names)."""
+    row[_COL["t_s"]] = t_s
+    for j, name, scale in _DIAG_COLUMNS:
+        row[j] = getattr(diag, name) * scale
+    row[_COL["elevator_cmd_deg"]] = cmd.elevator_rad * _R2D
+    row[_COL["aileron_cmd_deg"]] = cmd.aileron_rad * _R2D
+    row[_COL["rudder_cmd_deg"]] = cmd.rudder_rad * _R2D
+    row[_COL["throttle_cmd"]] = cmd.throttle
+
+
+def new_record(n_rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """Empty (NaN) numeric and wire arrays of a record."""
+    return (np.full((n_rows, len(_NUMERIC)), math.nan),
+            np.full((n_rows, len(WIRE_FIELDS)), math.nan))
+
+
+def n_rows_of(scenario: Scenario) -> int:
+    """Rows of a complete record: t = 0 .. duration_s at the control rate."""
+    return int(round(scenario.duration_s * 1e6 / CONTROL_PERIOD_USEC)) + 1
+
+
+def build_result(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_deg: float,
+                 data: np.ndarray, wire: np.ndarray, modes: list[str],
+                 applied: list[AppliedCommand], specs: list[StepSpec], rows: int,
+                 completed: bool) -> SimulationResult:
+    """The :class:`SimulationResult` (with metrics) of the first ``rows`` rows."""
+    cols = {c: data[:rows, j].copy() for c, j in _COL.items()}
+    w = {f: wire[:rows, j].copy() for j, f in enumerate(WIRE_FIELDS)}
+    r = SimulationResult(scenario, dict(trim_summary), cols, list(modes[:rows]), w,
+                         list(applied), list(specs), completed=completed)
+    if rows >= 2:
+        r.metrics.update(experiment_metrics(cols, specs, scenario.trim.altitude_m))
+    r.metrics.update(_run_info(r, alpha_trim_deg))
+    return r
+
+
+def target_changes(step: CommandStep, index: int, t_s: float, alpha: float | None,
                     before: Any, after: Any) -> list[StepSpec]:
     """Target changes (before -> after the handler) of the variables the entry names."""
     specs = []
@@ -181,15 +285,7 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
     from sitl.mass import MassProperties
     from sitl.plant import (
         DEFAULT_PLANT_DT_S,
-        Y_ALPHA,
         Y_ALT,
-        Y_BETA,
-        Y_CLIMB,
-        Y_FZ,
-        Y_MACH,
-        Y_PHI,
-        Y_PSI,
-        Y_THETA,
         Y_VT,
         PlantConfig,
         build_params,
@@ -209,13 +305,11 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
         raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}") from None
     alpha_trim_deg = tr.alpha_rad * _R2D
     # resolve every entry before flying: a bad alpha offset is refused up front
-    plans = [(i, c, resolve_alpha(c, alpha_trim_deg, i), _commands_of(c, i, alpha_trim_deg))
-             for i, c in enumerate(scenario.commands)]
+    plans = plan_commands(scenario, alpha_trim_deg)
     x = np.array(tr.state, dtype=float)
     u = np.array(tr.controls, dtype=float)
-    n_rows = int(round(scenario.duration_s * 1e6 / CONTROL_PERIOD_USEC)) + 1
-    data = np.full((n_rows, len(_NUMERIC)), math.nan)
-    wire = np.full((n_rows, len(WIRE_FIELDS)), math.nan)
+    n_rows = n_rows_of(scenario)
+    data, wire = new_record(n_rows)
     modes: list[str] = []
     applied: list[AppliedCommand] = []
     specs: list[StepSpec] = []
@@ -227,14 +321,8 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
     next_plan = 0
 
     def result(rows: int, completed: bool) -> SimulationResult:
-        cols = {c: data[:rows, j].copy() for c, j in _COL.items()}
-        w = {f: wire[:rows, j].copy() for j, f in enumerate(WIRE_FIELDS)}
-        r = SimulationResult(scenario, dict(tr.summary()), cols, list(modes), w, list(applied),
-                             list(specs), completed=completed)
-        if rows >= 2:
-            r.metrics.update(experiment_metrics(cols, specs, scenario.trim.altitude_m))
-        r.metrics.update(_run_info(r, alpha_trim_deg))
-        return r
+        return build_result(scenario, dict(tr.summary()), alpha_trim_deg, data, wire, modes,
+                            applied, specs, rows, completed)
 
     bar = None
     if progress and sys.stderr.isatty():
@@ -263,18 +351,19 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
             nav = navs[0]
             if k == 0:
                 core.reset(nav)
-            while next_plan < len(plans) and round(plans[next_plan][1].at_s * 1e6) <= time_usec:
+            while next_plan < len(plans) and step_usec(plans[next_plan][1].at_s) <= time_usec:
                 i, step, alpha, cmds = plans[next_plan]
                 before = core.targets
                 for cmd in cmds:
                     res = ac.handle(core, cmd)
+                    # the reason a ground station gets: a STATUSTEXT comes with refusals only
                     applied.append(AppliedCommand(i, t_s, repr(cmd), res.result.name,
-                                                  res.reason))
+                                                  "" if res.accepted else res.reason))
                     if not res.accepted:
                         raise SimulationError(
                             f"{scenario.name}: commands[{i}] at t = {t_s:.2f} s: {cmd!r} "
                             f"refused ({res.result.name}): {res.reason}", result(k, False))
-                specs.extend(_target_changes(step, i, t_s, alpha, before, core.targets))
+                specs.extend(target_changes(step, i, t_s, alpha, before, core.targets))
                 next_plan += 1
             cmd_out, diag = core.step(nav)
             if diag.time_s != nav.time_s:  # a held command would break the 100 Hz loop
@@ -290,33 +379,8 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
                 raise SimulationError(f"{scenario.name}: actuator frame at t = {t_s:.2f} s was "
                                       f"dropped: {act_decoder.stats}", result(k, False))
             af = frames[0]
-            row = data[k]
-            row[_COL["t_s"]] = t_s
-            row[_COL["alpha_deg"]] = y[Y_ALPHA] * _R2D
-            row[_COL["beta_deg"]] = y[Y_BETA] * _R2D
-            row[_COL["phi_deg"]] = y[Y_PHI] * _R2D
-            row[_COL["theta_deg"]] = y[Y_THETA] * _R2D
-            row[_COL["psi_deg"]] = y[Y_PSI] * _R2D
-            row[_COL["p_deg_s"]] = x[10] * _R2D
-            row[_COL["q_deg_s"]] = x[11] * _R2D
-            row[_COL["r_deg_s"]] = x[12] * _R2D
-            row[_COL["airspeed_mps"]] = y[Y_VT]
-            row[_COL["altitude_m"]] = y[Y_ALT]
-            row[_COL["climb_rate_mps"]] = y[Y_CLIMB]
-            row[_COL["nz_g"]] = -y[Y_FZ] / _G0
-            row[_COL["elevator_deg"]] = x[14] * _R2D
-            row[_COL["aileron_deg"]] = x[15] * _R2D
-            row[_COL["rudder_deg"]] = x[16] * _R2D
-            row[_COL["lef_deg"]] = x[17] * _R2D
-            row[_COL["throttle"]] = min(max(u[0], 0.0), 1.0)
-            row[_COL["power_pct"]] = x[13]
-            row[_COL["mach"]] = y[Y_MACH]
-            for j, name, scale in _DIAG_COLUMNS:
-                row[j] = getattr(diag, name) * scale
-            row[_COL["elevator_cmd_deg"]] = cmd_out.elevator_rad * _R2D
-            row[_COL["aileron_cmd_deg"]] = cmd_out.aileron_rad * _R2D
-            row[_COL["rudder_cmd_deg"]] = cmd_out.rudder_rad * _R2D
-            row[_COL["throttle_cmd"]] = cmd_out.throttle
+            fill_plant_columns(data[k], x, u, y)
+            fill_autopilot_columns(data[k], t_s, diag, cmd_out)
             for j, f in enumerate(WIRE_FIELDS):
                 wire[k, j] = getattr(nav, f)
             modes.append(diag.mode.name)

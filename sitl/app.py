@@ -4,7 +4,9 @@ One non-blocking UDP socket bound to the listen address, watched with ``loop.add
 every received datagram goes to the server, every datagram the server queues goes out of the
 same socket; one timer wakes the server at its next deadline; another prints the status line.
 SIGINT and SIGTERM stop the loop cleanly (exit 0, final status line). All decisions
-(lockstep, pacing, peer handling) are the server's.
+(lockstep, pacing, peer handling, holds) are the server's. With ``ServeConfig.log_csv`` every
+published sample's true state and applied controls are written as they go out (``time_usec,
+x0..x{n-1}, u0..u3``, floats in ``repr`` form: they read back exactly).
 
 Two measured choices (``benchmarks/bench_lockstep.py``):
 
@@ -27,11 +29,13 @@ import socket
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TextIO
+from pathlib import Path
+from typing import Any, TextIO
 
 from sitl.server import Address, PlantDiverged, PlantServer, ServerConfig, format_address
 
-__all__ = ["ServeConfig", "new_event_loop", "open_socket", "parse_address", "run", "serve"]
+__all__ = ["ServeConfig", "StateLog", "new_event_loop", "open_socket", "parse_address", "run",
+           "serve"]
 
 PROG = "f16-sitl"
 MAX_DATAGRAM = 65_535
@@ -70,6 +74,29 @@ class ServeConfig:
     quiet: bool = False
     """No periodic status line and no peer notices (the listening line, errors and the final
     status line are still printed)."""
+    log_csv: Path | None = None
+    """Write the state log here (needs ``server.record``); None: no log."""
+
+
+class StateLog:
+    """The ``--log-csv`` writer: ``time_usec`` then the state and the controls, per sample."""
+
+    def __init__(self, path: Path) -> None:
+        self._f = path.open("w", encoding="utf-8", newline="")
+        self._header = False
+
+    def write(self, samples: list[tuple[int, Any, Any]]) -> None:
+        w = self._f.write
+        for t_us, x, u in samples:
+            if not self._header:
+                self._header = True
+                w(",".join(["time_usec"] + [f"x{i}" for i in range(len(x))]
+                           + [f"u{i}" for i in range(len(u))]) + "\n")
+            w(",".join([str(t_us)] + [repr(v) for v in x.tolist()]
+                       + [repr(v) for v in u.tolist()]) + "\n")
+
+    def close(self) -> None:
+        self._f.close()
 
 
 def open_socket(listen: tuple[str, int]) -> socket.socket:
@@ -106,6 +133,7 @@ class _Runner:
         self._timer: asyncio.TimerHandle | None = None
         self._timer_when = 0.0
         self._status: asyncio.TimerHandle | None = None
+        self.log = StateLog(config.log_csv) if config.log_csv is not None else None
 
     # -- socket and timer callbacks -------------------------------------------------------
 
@@ -143,6 +171,8 @@ class _Runner:
 
     def _flush(self) -> None:
         server = self.server
+        if self.log is not None:
+            self.log.write(server.take_released())
         out = server.datagrams_to_send()
         if out:
             sendto = self.sock.sendto
@@ -201,6 +231,9 @@ class _Runner:
             if h is not None:
                 h.cancel()
         self.loop.remove_reader(self.sock.fileno())
+        if self.log is not None:
+            self.log.write(self.server.take_released())
+            self.log.close()
 
 
 async def serve(config: ServeConfig, server_factory: Callable[[float], PlantServer],
@@ -226,7 +259,11 @@ async def serve(config: ServeConfig, server_factory: Callable[[float], PlantServ
         if ready is not None:
             ready(bound)
         server = server_factory(loop.time())
-        runner = _Runner(loop, server, sock, config, err)
+        try:
+            runner = _Runner(loop, server, sock, config, err)
+        except OSError as exc:  # the state log cannot be written
+            print(f"{PROG}: error: cannot write the state log: {exc}", file=err, flush=True)
+            return 1
         installed = []
         for sig in (signal.SIGINT, signal.SIGTERM):
             try:

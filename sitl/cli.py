@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from autopilot.protocol import SIM_PORT
 from sitl.mass import MassProperties
@@ -71,9 +72,12 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         republish_interval_s=args.republish_s,
         duration_s=args.duration_s,
         initial_peer=parse_address(args.peer, shift) if args.peer else None,
+        hold_at_s=0.0 if args.hold_at_start else None,
+        record=args.log_csv is not None,
     )
     config = ServeConfig(listen=parse_address(args.listen, shift), server=server_config,
-                         status_interval_s=args.status_interval_s, quiet=args.quiet)
+                         status_interval_s=args.status_interval_s, quiet=args.quiet,
+                         log_csv=args.log_csv)
     plant = _config(args)
     params = build_params(plant)
     target = TrimTarget(args.altitude_m, args.airspeed_mps, args.gamma_deg, args.turn_rate_deg_s)
@@ -124,6 +128,11 @@ def build_parser() -> argparse.ArgumentParser:
                          help="re-send an unanswered sample this often, wall time (0.5)")
     p_serve.add_argument("--status-interval-s", type=float, default=1.0,
                          help="status line period on stderr, wall time; 0 disables (1.0)")
+    p_serve.add_argument("--hold-at-start", action="store_true",
+                         help="start held at t = 0 (sim-time hold, MAV_CMD_USER_3 on the plant "
+                         "socket moves or clears it; see sitl.server)")
+    p_serve.add_argument("--log-csv", type=Path, default=None, metavar="FILE",
+                         help="write each published sample's true state and controls to FILE")
     p_serve.add_argument("--quiet", action="store_true",
                          help="no periodic status or peer notices on stderr")
     p_serve.set_defaults(func=_cmd_serve)

@@ -28,6 +28,19 @@ The peer is whoever sent the last valid reply. States:
              advance), the current sample is re-published to the old peer and to hellos, and
              lockstep resumes with whoever answers the current sample's ``time_usec``.
 
+Sim-time hold (``clock: hold, step N``): a COMMAND_LONG to the plant's ids with
+``MAV_CMD_USER_3`` (:data:`MAV_CMD_HOLD`), param1 = hold-at simulation time [s] (rounded to
+the nearest control step; negative clears), answered with COMMAND_ACK, makes the plant stop
+before publishing the sample at that time: once it is computed it is not sent (nor re-sent,
+nor given to hellos) until the hold moves past it or is cleared, and the requester is told
+with a NAMED_VALUE_INT ``HOLD`` (``time_boot_ms`` = the held sample's time [ms], ``value``
+= its step number). ``ServerConfig.hold_at_s = 0`` (``--hold-at-start``) starts held at
+t = 0; there, and only there (no step taken yet), each address that says hello is sent the
+held sample once (*priming*: an autopilot takes its references from it without flying it,
+``f16-autopilot --prime-first-frame``); the release then publishes it normally. Releasing
+re-anchors the pacer, so a hold costs no catch-up burst. A launcher uses this to deliver
+ground-station commands at exact simulation steps (``gcs_tools.launcher``).
+
 Both timeouts are wall-clock liveness measures and are not scaled by the speed factor: in
 lockstep no simulation time passes while the plant waits, so a peer that is slow in wall time
 is not late in simulation time. Replies with another ``time_usec`` are counted as stale and
@@ -44,6 +57,7 @@ from enum import StrEnum
 from typing import Any
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import protocol
 from sitl.clock import Pacer, PacingConfig, format_speed
@@ -70,6 +84,12 @@ __all__ = [
 
 Address = tuple[Any, ...]
 """A socket address as asyncio reports it: ``(host, port)`` for IPv4."""
+
+MAV_CMD_HOLD = 31012
+"""``MAV_CMD_USER_3``: param1 = hold-at simulation time [s], negative clears."""
+HOLD_NAME = "HOLD"
+"""NAMED_VALUE_INT name of the hold-reached notice."""
+_MSG_COMMAND_LONG = 76
 
 MAX_CANDIDATES = 8
 """Hello addresses remembered while there is no live peer (the most recent ones)."""
@@ -119,6 +139,10 @@ class ServerConfig:
     """MAVLink system id of the plant's frames."""
     compid: int = protocol.PLANT_COMPID
     """MAVLink component id of the plant's frames."""
+    hold_at_s: float | None = None
+    """Initial sim-time hold [s] (0: wait at t = 0 for a launcher); None: no hold."""
+    record: bool = False
+    """Keep every released sample for :meth:`PlantServer.take_released` (the state log)."""
 
     def __post_init__(self) -> None:
         if not self.control_period_us > 0:
@@ -132,6 +156,9 @@ class ServerConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if not self.hello_interval_s >= 0.0:
             raise ValueError(f"hello_interval_s must be >= 0, got {self.hello_interval_s}")
+        if self.hold_at_s is not None and not (self.hold_at_s >= 0.0
+                                               and math.isfinite(self.hold_at_s)):
+            raise ValueError(f"hold_at_s must be finite and >= 0, got {self.hold_at_s}")
         if self.duration_s is not None and not (self.duration_s >= 0.0
                                                 and math.isfinite(self.duration_s)):
             raise ValueError(f"duration_s must be finite and >= 0, got {self.duration_s}")
@@ -172,6 +199,8 @@ class ServerCounters:
     """Times the peer timed out or was replaced by another address."""
     slips: int = 0
     """Times the pacing gave up catching up a lag beyond max_lag_s (re-anchored)."""
+    holds: int = 0
+    """Times the plant stopped at a sim-time hold."""
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -219,6 +248,14 @@ class PlantServer:
         self._notices: list[str] = []
         self._status_wall = now
         self._status_steps = 0
+        self._hold_us: int | None = (None if config.hold_at_s is None
+                                     else self._to_step_us(config.hold_at_s))
+        self._hold_client: Address | None = None  # who is told when the hold is reached
+        self._hold_noticed: int | None = None  # time_us of the last HOLD notice / count
+        self._primed: set[Address] = set()
+        self._released: list[tuple[int, np.ndarray, np.ndarray]] = []
+        self._recorded_us = -1
+        self._mav = mavlink.MAVLink(None, config.sysid, config.compid)
         self._frame = self._encode()
         self._sent = False  # the current sample has gone out at least once
         self._sent_at = now  # first send of the current sample [wall]
@@ -231,6 +268,34 @@ class PlantServer:
     def time_us(self) -> int:
         """Simulation time of the current sample [us]."""
         return self.counters.steps * self._period_us
+
+    @property
+    def held(self) -> bool:
+        """True while the current sample is at or beyond the sim-time hold."""
+        return self._hold_us is not None and self.time_us >= self._hold_us
+
+    @property
+    def hold_us(self) -> int | None:
+        """The sim-time hold [us] (None: none)."""
+        return self._hold_us
+
+    def set_hold(self, hold_at_s: float | None, now: float) -> None:
+        """Hold before publishing the sample at ``hold_at_s`` [s] (rounded to the control
+        step; None or negative clears). Releasing re-anchors the pacer."""
+        was = self.held and not self._sent
+        self._hold_us = (None if hold_at_s is None or hold_at_s < 0.0
+                         else self._to_step_us(hold_at_s))
+        self._hold_noticed = None
+        if was and not self.held and self.pacer.anchored:
+            self.pacer.anchor(self.time_us, now)
+        self.poll(now)
+
+    def take_released(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """``(time_us, x, u)`` of each sample published since the last call (with
+        ``ServerConfig.record``): the true state and the controls applied over the period
+        before it."""
+        out, self._released = self._released, []
+        return out
 
     def datagrams_to_send(self) -> list[tuple[bytes, Address]]:
         """Datagrams queued since the last call, with their destinations (drains the queue)."""
@@ -249,7 +314,7 @@ class PlantServer:
         if self.done:
             return None
         if not self._sent:
-            return self.pacer.due_at(self.time_us)
+            return None if self.held else self.pacer.due_at(self.time_us)
         deadline = self._last_send + self.config.republish_interval_s
         if self.state is PeerState.LIVE:
             deadline = min(deadline, self._sent_at + self.config.peer_timeout_s)
@@ -264,6 +329,9 @@ class PlantServer:
 
     def on_datagram(self, data: bytes, addr: Address, now: float) -> None:
         """Handle one received datagram from ``addr`` at wall time ``now``."""
+        if (len(data) >= 12 and data[0] == 0xFD and data[7] == _MSG_COMMAND_LONG
+                and data[8] == 0 and data[9] == 0 and self._control(data, addr, now)):
+            return
         c = self.counters
         st = self.decoder.stats
         good_before = st.frames
@@ -300,11 +368,15 @@ class PlantServer:
             return
         cfg = self.config
         if not self._sent:
+            if self.held:
+                self._on_hold()
+                return
             if self.pacer.release(self.time_us, now) > 0.0:
                 return
             self.counters.slips = self.pacer.slips
             self._sent = True
             self._sent_at = now
+            self._record()
             self._send_current(now, resend=False)
             if self._duration_us is not None and self.time_us >= self._duration_us:
                 self.done = True
@@ -343,6 +415,51 @@ class PlantServer:
 
     # -- internals -------------------------------------------------------------------------
 
+    def _to_step_us(self, t_s: float) -> int:
+        p = self._period_us
+        return round(t_s * 1e6 / p) * p
+
+    def _record(self) -> None:
+        if self.config.record and self._recorded_us != self.time_us:
+            self._recorded_us = self.time_us
+            self._released.append((self.time_us, self.x, self.u))
+
+    def _on_hold(self) -> None:
+        """The current sample is held: tell the requester (once per hold)."""
+        if self._hold_noticed == self.time_us:
+            return
+        self._hold_noticed = self.time_us
+        self.counters.holds += 1
+        if self._hold_client is not None:
+            msg = mavlink.MAVLink_named_value_int_message(
+                (self.time_us // 1000) & 0xFFFFFFFF, HOLD_NAME.encode(), self.counters.steps)
+            self._out.append((msg.pack(self._mav), self._hold_client))
+
+    def _control(self, data: bytes, addr: Address, now: float) -> bool:
+        """A COMMAND_LONG: the hold command if it is ours (True: consumed)."""
+        try:
+            msgs = self._mav.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - corrupt bytes: left to the decoder's counters
+            return False
+        mine = [m for m in msgs if m.get_type() == "COMMAND_LONG"
+                and m.target_system == self.config.sysid
+                and m.target_component == self.config.compid]
+        if not mine:
+            return False
+        for m in mine:
+            if m.command != MAV_CMD_HOLD:
+                result = mavlink.MAV_RESULT_UNSUPPORTED
+            elif not math.isfinite(m.param1):
+                result = mavlink.MAV_RESULT_DENIED
+            else:
+                result = mavlink.MAV_RESULT_ACCEPTED
+            ack = mavlink.MAVLink_command_ack_message(m.command, result, 0, 0, 0, 0)
+            self._out.append((ack.pack(self._mav), addr))
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                self._hold_client = addr
+                self.set_hold(None if m.param1 < 0.0 else float(m.param1), now)
+        return True
+
     def _encode(self) -> bytes:
         try:
             data = plant_datagram(self.time_us, self.x, self.u, self._params, self._seq,
@@ -371,6 +488,16 @@ class PlantServer:
 
     def _hello(self, addr: Address, now: float) -> None:
         """A valid frame from ``addr`` while there is no live peer: send it the sample."""
+        if (self.held and not self._sent and self.counters.steps == 0
+                and addr not in self._primed and self.state is PeerState.WAITING):
+            # held at the start: prime the address once with the held sample (t = 0)
+            self._primed.add(addr)
+            self._candidates[addr] = now
+            self.counters.hellos += 1
+            self.counters.frames_sent += 1
+            self._record()
+            self._out.append((self._frame, addr))
+            return
         if self.state is PeerState.LIVE or not self._sent or self.done:
             return
         last = self._candidates.pop(addr, None)

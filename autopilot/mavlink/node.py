@@ -7,7 +7,12 @@
   queued for the sender of the frame (the autopilot is the plant's lockstep peer: exactly one
   answer per decoded frame). The first frame resets the core (``initial_mode``); a frame
   earlier than the last one (the plant's time base restarted) resets it in the present mode
-  and re-takes home;
+  and re-takes home. A frame repeating the last answered ``time_usec`` (the plant re-sends a
+  sample whose answer it did not get) is answered with the same reply again, without
+  stepping the laws a second time. With ``NodeConfig.prime_first_frame`` the first frame only
+  resets the core (no step, no reply) and is flown when the plant sends it again: a launcher
+  can then send the t = 0 commands between the reset and the first step, as the offline loop
+  applies them (``gcs_tools.launcher``);
 - :meth:`AutopilotNode.feed_gcs`: ground-station datagrams -> :class:`GcsEndpoint`;
 - :meth:`AutopilotNode.tick`: wall-clock duties, every few tens of ms: HEARTBEAT to the
   ground stations and to the plant address (so that a plant that waits to learn its peer
@@ -27,7 +32,7 @@ from pymavlink.dialects.v20 import all as mav
 
 from autopilot import protocol
 from autopilot.control.params import ControlParams
-from autopilot.core import ActuatorCommand, AutopilotCore
+from autopilot.core import ActuatorCommand, AutopilotCore, Diagnostics
 from autopilot.mavlink import identity
 from autopilot.mavlink.codec import (
     OtherMessage,
@@ -37,12 +42,41 @@ from autopilot.mavlink.codec import (
     nav_time_usec,
 )
 from autopilot.mavlink.gcs import GcsConfig, GcsEndpoint
+from autopilot.modes import Targets
 from autopilot.nav import NavState
 from autopilot.protocol import CustomMode
 
-__all__ = ["AutopilotNode", "NodeConfig"]
+__all__ = ["AutopilotNode", "CommandRecord", "NodeConfig", "StepRecord"]
+
+_COMMAND_MSGIDS = frozenset((11, 75, 76))  # SET_MODE, COMMAND_INT, COMMAND_LONG
 
 Addr = Hashable
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One flown plant frame: what the laws saw, sent and tracked (the step log)."""
+
+    time_usec: int
+    """The frame's simulation time [us]."""
+    nav: NavState
+    """The decoded frame."""
+    command: ActuatorCommand
+    """What was sent to the plant (before the plant's clamping)."""
+    diagnostics: Diagnostics
+    """The laws' diagnostics of the step."""
+
+
+@dataclass(frozen=True)
+class CommandRecord:
+    """A ground-station datagram holding a command: the targets before and after it."""
+
+    time_usec: int
+    """Simulation time of the last plant frame [us]."""
+    before: Targets
+    """Targets before the datagram was handled."""
+    after: Targets
+    """Targets after."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +95,10 @@ class NodeConfig:
     """No plant frame for this long declares the plant link lost [s, wall clock]."""
     plant_heartbeat_period_s: float = 1.0
     """HEARTBEAT period towards the plant [s, wall clock]."""
+    prime_first_frame: bool = False
+    """The first plant frame only resets the core; it is flown when it arrives again."""
+    record: bool = False
+    """Keep a :class:`StepRecord` per flown frame for :meth:`AutopilotNode.take_records`."""
 
     def validate(self) -> NodeConfig:
         self.gcs.validate()
@@ -97,6 +135,12 @@ class AutopilotNode:
         self._lost = False
         self._next_hb = -math.inf
         self._last_cmd: ActuatorCommand | None = None
+        self._last_reply: tuple[int, bytes] | None = None  # (time_usec, datagram)
+        self._primed_usec: int | None = None  # first frame taken for the reset only
+        self._records: list[StepRecord] = []
+        self._command_records: list[CommandRecord] = []
+        self.plant_repeats = 0
+        """Repeated frames answered with the previous reply (the laws not stepped)."""
 
     # --- views ------------------------------------------------------------------------
     @property
@@ -130,7 +174,14 @@ class AutopilotNode:
 
     def feed_gcs(self, datagram: bytes, addr: Addr, wall_time_s: float) -> None:
         """One datagram on the ground-station socket."""
+        if not (self.config.record and len(datagram) >= 10 and datagram[0] == 0xFD
+                and int.from_bytes(datagram[7:10], "little") in _COMMAND_MSGIDS):
+            self.gcs.feed(datagram, addr, self.sim_time_s, wall_time_s)
+            return
+        before = self.core.targets
         self.gcs.feed(datagram, addr, self.sim_time_s, wall_time_s)
+        usec = self._last_reply[0] if self._last_reply is not None else 0
+        self._command_records.append(CommandRecord(usec, before, self.core.targets))
 
     def tick(self, wall_time_s: float) -> None:
         """Wall-clock duties (call every few tens of ms)."""
@@ -156,6 +207,16 @@ class AutopilotNode:
         out, self._out = self._out, []
         return out
 
+    def take_records(self) -> list[StepRecord]:
+        """Flown frames since the last call (empty unless ``NodeConfig.record``)."""
+        out, self._records = self._records, []
+        return out
+
+    def take_command_records(self) -> list[CommandRecord]:
+        """Command datagrams handled since the last call (empty unless ``record``)."""
+        out, self._command_records = self._command_records, []
+        return out
+
     def gcs_datagrams(self) -> list[tuple[bytes, Addr]]:
         """Datagrams for the ground stations, in order."""
         return self.gcs.datagrams_to_send()
@@ -168,6 +229,15 @@ class AutopilotNode:
     def _frame(self, nav: NavState, addr: Addr, wall: float) -> None:
         core = self.core
         t = nav.time_s
+        usec = nav_time_usec(nav)
+        last = self._last_reply
+        if last is not None and last[0] == usec:
+            # the plant re-sent a sample (our answer was lost or late): answer it again,
+            # never step the laws twice on one sample
+            self.plant_repeats += 1
+            self._last_frame_wall = wall
+            self._out.append((last[1], addr))
+            return
         first = not core.is_reset
         restarted = self._last_t is not None and t < self._last_t
         if first or restarted:
@@ -176,6 +246,15 @@ class AutopilotNode:
             except ValueError:
                 self._reply(nav, addr, self._measured(nav))  # unusable first frame: hold
                 return
+            if first and self.config.prime_first_frame:
+                self._primed_usec = usec  # flown when the plant sends it again
+                self._last_t = t
+                self._last_frame_wall = wall
+                self._flying = True
+                self._publish_status()
+                self.gcs.on_reset(nav, False)
+                return
+        self._primed_usec = None
         self._last_t = t
         self._last_frame_wall = wall
         self._flying = True
@@ -199,6 +278,8 @@ class AutopilotNode:
             cmd = self._last_cmd or self._measured(nav)
         self._last_cmd = cmd
         self._reply(nav, addr, cmd)
+        if self.config.record:
+            self._records.append(StepRecord(usec, nav, cmd, diag))
         self.gcs.on_step(nav, cmd, diag, wall)
 
     @staticmethod
@@ -215,6 +296,7 @@ class AutopilotNode:
                                         sysid=self.config.gcs.sysid,
                                         compid=self.config.gcs.compid)
         self._seq = (self._seq + 1) & 0xFF
+        self._last_reply = (nav_time_usec(nav), data)
         self._out.append((data, addr))
 
 

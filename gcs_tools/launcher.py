@@ -1,0 +1,492 @@
+"""``f16-gcs run SCENARIO --launch``: fly a scenario through the two real processes, as a
+ground station, and get the offline loop's record bit for bit.
+
+Processes: ``f16-sitl serve`` (the scenario's aircraft and trim, ``--hold-at-start``,
+``--log-csv``) and ``f16-autopilot`` (``--prime-first-frame``, ``--log-csv``, ``--gcs none``,
+``--gcs-listen`` an ephemeral port) pointed at it, both on ephemeral loopback ports read from
+their start-up lines. The launcher talks MAVLink (pymavlink's codec over one UDP socket) to
+the plant's hold command and to the autopilot's ground-station port.
+
+Why holds. Wall-clock delivery cannot put a command at an exact simulation step, and the
+offline loop (:func:`gcs_tools.simulate.simulate`) applies the commands due at step ``k``
+after the autopilot has flown step ``k - 1`` and before it flies step ``k``. So for each
+command time ``T`` (in order) the launcher
+
+1. sets the plant's sim-time hold at ``T`` (``MAV_CMD_USER_3`` to the plant, see
+   ``sitl.server``) and waits for the plant's ``HOLD`` notice: the sample at ``T`` is
+   computed and not sent, so the autopilot has flown (and answered) ``T - period`` and
+   nothing more;
+2. sends the entries due at ``T`` to the autopilot (COMMAND_LONG, one per datagram, each
+   awaited: COMMAND_ACK; a refusal stops the run with the ACK result and the STATUSTEXT
+   reason);
+3. moves the hold on, which releases the sample at ``T``.
+
+At ``T = 0`` the autopilot must have taken its references from the first sample (the offline
+``core.reset(nav0)``) without flying it: the plant, held at start, primes it with sample 0
+once; the autopilot (``--prime-first-frame``) resets on it and flies it when the plant sends
+it again at the release; the launcher waits for that reset (HEARTBEAT state ACTIVE, asked
+with REQUEST_MESSAGE). The last hold is one step after the end: when it is reached the
+autopilot has flown the final sample. Both processes are then stopped (SIGTERM, wait,
+SIGKILL as a last resort) and their logs merged by ``time_usec`` with the offline loop's own
+column code (``fill_plant_columns``/``fill_autopilot_columns``; the plant's outputs are
+recomputed from its logged true state with the same compiled ``plant_outputs``), then
+metrics and figures as ``f16-gcs simulate`` writes them.
+
+The socket code is a small blocking client (the launcher is a script, not a server): one
+socket, a deadline per wait.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+from gcs_tools.scenario import Scenario, ScenarioError
+from gcs_tools.simulate import (
+    CONTROL_PERIOD_USEC,
+    WIRE_FIELDS,
+    AppliedCommand,
+    SimulationError,
+    SimulationResult,
+    build_result,
+    fill_autopilot_columns,
+    fill_plant_columns,
+    n_rows_of,
+    new_record,
+    plan_commands,
+    step_usec,
+    target_changes,
+)
+
+__all__ = ["LaunchConfig", "LaunchError", "launch"]
+
+HOST = "127.0.0.1"
+MAV_CMD_HOLD = 31012
+"""The plant's hold command (``MAV_CMD_USER_3``; ``sitl.server.MAV_CMD_HOLD``)."""
+GCS_SYSID, GCS_COMPID = 255, 190
+_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
+                 4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
+
+
+class LaunchError(RuntimeError):
+    """A process did not start, a port was taken, a wait timed out."""
+
+
+@dataclass(frozen=True)
+class LaunchConfig:
+    """How to launch and fly."""
+
+    speed: str = "max"
+    """The plant's ``--speed`` (1, N or max)."""
+    python: str = sys.executable
+    """Interpreter that runs both processes."""
+    start_timeout_s: float = 60.0
+    """Wall time for a process to print its start-up line [s]."""
+    step_timeout_s: float = 20.0
+    """Wall time allowed beyond the paced duration of each hold interval [s]."""
+    ack_timeout_s: float = 5.0
+    """Wall time to wait for one COMMAND_ACK [s]."""
+    stop_timeout_s: float = 5.0
+    """Wall time between SIGTERM and SIGKILL [s]."""
+
+
+class _Proc:
+    """A child process whose stderr is collected by a thread."""
+
+    def __init__(self, name: str, argv: list[str]) -> None:
+        self.name = name
+        self.lines: list[str] = []
+        self._cond = threading.Condition()
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, text=True, env=env,
+                                  start_new_session=True)
+        self._t = threading.Thread(target=self._read, daemon=True)
+        self._t.start()
+
+    def _read(self) -> None:
+        assert self.p.stderr is not None
+        for line in self.p.stderr:
+            with self._cond:
+                self.lines.append(line.rstrip("\n"))
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    def wait_for(self, pattern: re.Pattern[str], timeout_s: float) -> re.Match[str]:
+        deadline = time.monotonic() + timeout_s
+        seen = 0
+        with self._cond:
+            while True:
+                for line in self.lines[seen:]:
+                    m = pattern.search(line)
+                    if m:
+                        return m
+                seen = len(self.lines)
+                if self.p.poll() is not None and not self._t.is_alive():
+                    raise LaunchError(f"{self.name} exited with status {self.p.returncode} "
+                                      f"before it was ready:\n  " + "\n  ".join(self.lines[-8:]))
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise LaunchError(f"{self.name} did not start within {timeout_s:g} s")
+                self._cond.wait(min(left, 0.1))
+
+    def stop(self, timeout_s: float) -> int | None:
+        """SIGTERM, wait, SIGKILL as a last resort; the exit status."""
+        if self.p.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                self.p.send_signal(signal.SIGTERM)
+            try:
+                self.p.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    self.p.kill()
+                self.p.wait()
+        self._t.join(1.0)
+        return self.p.returncode
+
+    def tail(self, n: int = 6) -> str:
+        return "\n  ".join(self.lines[-n:])
+
+
+class _Link:
+    """The launcher's MAVLink socket: to the plant's hold and the autopilot's GCS port."""
+
+    def __init__(self, plant: tuple[str, int], autopilot: tuple[str, int]) -> None:
+        from pymavlink.dialects.v20 import ardupilotmega as mav
+
+        self.mav = mav
+        self.codec = mav.MAVLink(None, GCS_SYSID, GCS_COMPID)
+        self.codec.robust_parsing = True
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((HOST, 0))
+        self.plant = plant
+        self.autopilot = autopilot
+        self.statustexts: list[str] = []
+        self.heartbeats: list[Any] = []
+        self.holds: list[int] = []  # time_usec of HOLD notices
+        self.requests = 0  # REQUEST_MESSAGEs sent to the autopilot (in its command log too)
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def send(self, msg: Any, addr: tuple[str, int]) -> None:
+        self.sock.sendto(msg.pack(self.codec), addr)
+
+    def command(self, addr: tuple[str, int], sysid: int, compid: int, cmd: int,
+                *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(self.mav.MAVLink_command_long_message(sysid, compid, cmd, 0, *p), addr)
+
+    def receive(self, until: Callable[[Any], bool], timeout_s: float, what: str) -> Any:
+        """Read messages until ``until(msg)``; :class:`LaunchError` after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise LaunchError(f"timed out after {timeout_s:.1f} s waiting for {what}")
+            self.sock.settimeout(left)
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except TimeoutError:
+                continue
+            except OSError:  # ICMP port unreachable: a process went away
+                continue
+            for m in self.codec.parse_buffer(data) or []:
+                t = m.get_type()
+                if t == "STATUSTEXT":
+                    self.statustexts.append(m.text)
+                elif t == "NAMED_VALUE_INT" and m.name == "HOLD":
+                    self.holds.append(m.time_boot_ms * 1000)
+                if until(m):
+                    return m
+
+    def set_hold(self, t_usec: int | None, timeout_s: float) -> None:
+        """Hold the plant at ``t_usec`` (None clears) and wait until it holds there."""
+        from autopilot.protocol import PLANT_COMPID, PLANT_SYSID
+
+        self.holds.clear()
+        self.command(self.plant, PLANT_SYSID, PLANT_COMPID, MAV_CMD_HOLD,
+                     -1.0 if t_usec is None else t_usec / 1e6)
+        self.receive(lambda m: m.get_type() == "COMMAND_ACK" and m.command == MAV_CMD_HOLD,
+                     _ack_timeout(timeout_s), "the plant's hold ACK")
+        if t_usec is None:
+            return
+        self.receive(lambda m: t_usec in self.holds, timeout_s,
+                     f"the plant to reach t = {t_usec / 1e6:g} s")
+
+
+def _ack_timeout(timeout_s: float) -> float:
+    return max(2.0, min(timeout_s, 10.0))
+
+
+def _wire_command(mav: Any, cmd: Any) -> tuple[int, list[float]]:
+    """The COMMAND_LONG (id, params) that makes the autopilot's endpoint build ``cmd``."""
+    from autopilot import commands as ac
+
+    nan = math.nan
+
+    def v(x: float | None) -> float:
+        return nan if x is None else float(x)
+
+    if isinstance(cmd, ac.SetMode):
+        return mav.MAV_CMD_DO_SET_MODE, [float(mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+                                         float(cmd.mode)]
+    if isinstance(cmd, ac.SetAttitudeTarget):
+        return mav.MAV_CMD_USER_1, [v(cmd.alpha_deg), v(cmd.beta_deg), v(cmd.roll_deg)]
+    if isinstance(cmd, ac.SetLoadFactor):
+        return mav.MAV_CMD_USER_2, [float(cmd.nz_g), v(cmd.roll_deg)]
+    if isinstance(cmd, ac.SetAltitude):
+        if cmd.climb_rate_mps is None:  # the handler's default rate, as offline
+            return mav.MAV_CMD_DO_CHANGE_ALTITUDE, [float(cmd.altitude_m),
+                                                    float(mav.MAV_FRAME_GLOBAL)]
+        return mav.MAV_CMD_GUIDED_CHANGE_ALTITUDE, [0.0, 0.0, abs(float(cmd.climb_rate_mps)),
+                                                    0.0, 0.0, 0.0, float(cmd.altitude_m)]
+    if isinstance(cmd, ac.SetAirspeed):
+        return mav.MAV_CMD_DO_CHANGE_SPEED, [0.0, float(cmd.airspeed_mps), -1.0]
+    if isinstance(cmd, ac.SetHeading):
+        return mav.MAV_CMD_GUIDED_CHANGE_HEADING, [1.0, float(cmd.heading_deg)]
+    raise LaunchError(f"no MAVLink command for {cmd!r}")
+
+
+def _plant_argv(cfg: LaunchConfig, s: Scenario, log: Path) -> list[str]:
+    return [cfg.python, "-m", "sitl.cli", "serve", "--altitude-m", repr(s.trim.altitude_m),
+            "--airspeed-mps", repr(s.trim.airspeed_mps), "--xcg", repr(s.aircraft.xcg),
+            "--aero", s.aircraft.aero, "--listen", f"{HOST}:0", "--speed", cfg.speed,
+            "--hold-at-start", "--log-csv", str(log), "--quiet", "--status-interval-s", "0"]
+
+
+def _autopilot_argv(cfg: LaunchConfig, plant: tuple[str, int], log: Path) -> list[str]:
+    return [cfg.python, "-m", "autopilot.cli", "--sim", f"{plant[0]}:{plant[1]}",
+            "--gcs", "none", "--gcs-listen", f"{HOST}:0", "--mode", "ATTITUDE",
+            "--prime-first-frame", "--log-csv", str(log)]
+
+
+_LISTEN = re.compile(r"listening on ([0-9.]+):(\d+)")
+_GCS_PORT = re.compile(r"ground-station port ([0-9.]+):(\d+)")
+
+
+def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = None,
+           say: Callable[[str], None] | None = None) -> SimulationResult:
+    """Fly ``scenario`` through both processes; the merged record (as ``simulate``'s).
+
+    Raises :class:`SimulationError` for a refused command (with the partial record),
+    :class:`LaunchError` when a process does not start or a wait times out,
+    :class:`ScenarioError` when the scenario cannot be trimmed.
+    """
+    from sitl.mass import MassProperties
+    from sitl.plant import PlantConfig, build_params
+    from sitl.trim import TrimError, TrimTarget, trim
+
+    cfg = config or LaunchConfig()
+    say = say or (lambda _s: None)
+    speed = math.inf if cfg.speed.strip().lower() == "max" else float(cfg.speed)
+    plant_cfg = PlantConfig(aero=scenario.aircraft.aero,
+                            mass=MassProperties(x_cg=scenario.aircraft.xcg))
+    params = build_params(plant_cfg)
+    try:
+        tr = trim(TrimTarget(scenario.trim.altitude_m, scenario.trim.airspeed_mps), plant_cfg,
+                  params)
+    except TrimError as e:
+        raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}") from None
+    alpha_trim_deg = tr.alpha_rad * (180.0 / math.pi)  # as simulate()
+    plans = plan_commands(scenario, alpha_trim_deg)
+    n_rows = n_rows_of(scenario)
+    end_usec = (n_rows - 1) * CONTROL_PERIOD_USEC
+    logs_dir.mkdir(parents=True, exist_ok=True)
+    plant_log, ap_log = logs_dir / "plant.csv", logs_dir / "autopilot.csv"
+    for f in (plant_log, ap_log, Path(str(ap_log) + ".commands.jsonl")):
+        f.unlink(missing_ok=True)
+
+    procs: list[_Proc] = []
+    link: _Link | None = None
+    applied: list[AppliedCommand] = []
+    failure: SimulationError | None = None
+    refused_at: int | None = None
+    try:
+        plant = _Proc("f16-sitl", _plant_argv(cfg, scenario, plant_log))
+        procs.append(plant)
+        m = plant.wait_for(_LISTEN, cfg.start_timeout_s)
+        plant_addr = (m.group(1), int(m.group(2)))
+        ap = _Proc("f16-autopilot", _autopilot_argv(cfg, plant_addr, ap_log))
+        procs.append(ap)
+        m = ap.wait_for(_GCS_PORT, cfg.start_timeout_s)
+        ap_addr = (m.group(1), int(m.group(2)))
+        say(f"plant {plant_addr[0]}:{plant_addr[1]}, autopilot ground-station port "
+            f"{ap_addr[0]}:{ap_addr[1]}, speed {cfg.speed}")
+        link = _Link(plant_addr, ap_addr)
+        mav = link.mav
+
+        def interval(t0: int, t1: int) -> float:
+            paced = 0.0 if math.isinf(speed) else (t1 - t0) * 1e-6 / speed
+            return paced + cfg.step_timeout_s
+
+        link.set_hold(0, cfg.start_timeout_s)
+        _wait_primed(link, ap, cfg.start_timeout_s)
+        held = 0
+        for at_usec in sorted({step_usec(c.at_s) for _i, c, _a, _cmds in plans}):
+            if at_usec > end_usec:
+                break
+            if at_usec != held:
+                link.set_hold(at_usec, interval(held, at_usec))
+                held = at_usec
+            for i, _step, _alpha, cmds in (p for p in plans if step_usec(p[1].at_s) == at_usec):
+                for cmd in cmds:
+                    answer, reason = _send(link, mav, cmd, cfg.ack_timeout_s)
+                    applied.append(AppliedCommand(i, at_usec / 1e6, repr(cmd), answer, reason))
+                    if answer != "ACCEPTED":
+                        failure = SimulationError(
+                            f"{scenario.name}: commands[{i}] at t = {at_usec / 1e6:.2f} s: "
+                            f"{cmd!r} refused ({answer}): {reason}")
+                        refused_at = at_usec
+                        break
+                if failure is not None:
+                    break
+            if failure is not None:
+                break
+        if failure is None:
+            link.set_hold(end_usec + CONTROL_PERIOD_USEC,
+                          interval(held, end_usec + CONTROL_PERIOD_USEC))
+    finally:
+        if link is not None:
+            link.close()
+        for p in reversed(procs):
+            p.stop(cfg.stop_timeout_s)
+
+    rows_expected = n_rows if failure is None else (refused_at or 0) // CONTROL_PERIOD_USEC
+    skip = link.requests if link is not None else 0
+    record = _merge(scenario, tr.summary(), alpha_trim_deg, params, plans, applied,
+                    plant_log, ap_log, n_rows, rows_expected, failure is None, skip)
+    if failure is not None:
+        failure.result = record
+        raise failure
+    return record
+
+
+def _wait_primed(link: _Link, ap: _Proc, timeout_s: float) -> None:
+    """Until the autopilot has reset on the primed first sample (HEARTBEAT ACTIVE)."""
+    mav = link.mav
+    deadline = time.monotonic() + timeout_s
+    link.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                            0, 3), link.autopilot)
+    while time.monotonic() < deadline:
+        if ap.p.poll() is not None:
+            raise LaunchError(f"f16-autopilot exited with status {ap.p.returncode}:\n  "
+                              f"{ap.tail()}")
+        link.command(link.autopilot, 1, 1, mav.MAV_CMD_REQUEST_MESSAGE,
+                     float(mav.MAVLINK_MSG_ID_HEARTBEAT))
+        link.requests += 1
+        with contextlib.suppress(LaunchError):
+            hb = link.receive(lambda m: m.get_type() == "HEARTBEAT"
+                              and m.get_srcComponent() == 1, 0.5, "HEARTBEAT")
+            if hb.system_status == mav.MAV_STATE_ACTIVE:
+                return
+        time.sleep(0.01)
+    raise LaunchError(f"the autopilot did not take the plant's first sample within "
+                      f"{timeout_s:g} s")
+
+
+def _send(link: _Link, mav: Any, cmd: Any, timeout_s: float) -> tuple[str, str]:
+    """One command to the autopilot; (result name, STATUSTEXT reason)."""
+    cmd_id, params = _wire_command(mav, cmd)
+    link.statustexts.clear()
+    link.command(link.autopilot, 1, 1, cmd_id, *params)
+    ack = link.receive(lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd_id,
+                       timeout_s, f"COMMAND_ACK of {cmd!r}")
+    name = _RESULT_NAMES.get(ack.result, str(ack.result))
+    if name == "ACCEPTED":
+        return name, ""
+    # the endpoint sends its STATUSTEXT reason right after the ACK
+    with contextlib.suppress(LaunchError):
+        link.receive(lambda m: m.get_type() == "STATUSTEXT", 0.5, "STATUSTEXT")
+    return name, " ".join(link.statustexts)
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    if not path.exists():
+        return []
+    with path.open(encoding="utf-8", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _merge(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_deg: float,
+           params: Any, plans: list[Any], applied: list[AppliedCommand], plant_log: Path,
+           ap_log: Path, n_rows: int, rows_expected: int, completed: bool, skip: int
+           ) -> SimulationResult:
+    """The record from the two logs, with simulate's column code."""
+    import numpy as np
+
+    from sitl.plant import plant_outputs
+
+    plant_rows = {int(r["time_usec"]): r for r in _read_csv(plant_log)}
+    ap_rows = {int(r["time_usec"]): r for r in _read_csv(ap_log)}
+    data, wire = new_record(n_rows)
+    modes: list[str] = []
+    rows = 0
+    for k in range(min(n_rows, rows_expected)):
+        t_us = k * CONTROL_PERIOD_USEC
+        pr, ar = plant_rows.get(t_us), ap_rows.get(t_us)
+        if pr is None or ar is None:
+            break
+        nx = sum(1 for c in pr if c.startswith("x"))
+        x = np.array([float(pr[f"x{i}"]) for i in range(nx)])
+        u = np.array([float(pr[f"u{i}"]) for i in range(4)])
+        y = plant_outputs(x, u, params)
+        fill_plant_columns(data[k], x, u, y)
+        vals = {key: float(v) for key, v in ar.items() if key not in ("time_usec", "mode")}
+        diag = SimpleNamespace(**vals)
+        cmd = SimpleNamespace(**{key[4:]: v for key, v in vals.items()
+                                 if key.startswith("cmd_")})
+        fill_autopilot_columns(data[k], t_us / 1e6, diag, cmd)
+        for j, f in enumerate(WIRE_FIELDS):
+            wire[k, j] = vals[f"nav_{f}"]
+        modes.append(ar["mode"])
+        rows += 1
+    if completed and rows != n_rows:
+        raise LaunchError(f"the logs hold {rows} of {n_rows} rows (plant {len(plant_rows)}, "
+                          f"autopilot {len(ap_rows)})")
+    specs = _specs(plans, applied, Path(str(ap_log) + ".commands.jsonl"), skip)
+    return build_result(scenario, trim_summary, alpha_trim_deg, data, wire, modes, applied,
+                        specs, rows, completed)
+
+
+def _specs(plans: list[Any], applied: list[AppliedCommand], commands_log: Path,
+           skip: int) -> list[Any]:
+    """Target changes per accepted entry, from the autopilot's command log (targets before
+    the entry's first command and after its last), as the offline loop computes them."""
+    if not commands_log.exists():
+        return []
+    records = [json.loads(line) for line in commands_log.read_text().splitlines() if line]
+    records = records[skip:]  # the launcher's REQUEST_MESSAGEs while waiting for the reset
+    if len(records) != len(applied):
+        raise LaunchError(f"the autopilot logged {len(records)} commands, "
+                          f"{len(applied)} were sent")
+    by_entry: dict[int, list[dict[str, Any]]] = {}
+    for a, r in zip(applied, records, strict=True):
+        if a.result == "ACCEPTED":
+            by_entry.setdefault(a.index, []).append(r)
+    specs: list[Any] = []
+    for i, step, alpha, cmds in plans:
+        got = by_entry.get(i)
+        if got is None or len(got) != len(cmds):
+            continue  # refused or never sent
+        before = SimpleNamespace(**got[0]["before"])
+        after = SimpleNamespace(**got[-1]["after"])
+        specs.extend(target_changes(step, i, step_usec(step.at_s) / 1e6, alpha, before,
+                                    after))
+    return specs
