@@ -189,9 +189,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:  # not the main thread: leave signals alone
         previous = None
     try:
-        from autopilot.app import BindError, serve
+        from autopilot.app import BindError, new_event_loop, serve
 
-        return asyncio.run(serve(config))
+        with asyncio.Runner(loop_factory=new_event_loop) as runner:
+            return runner.run(serve(config))
     except BindError as e:
         print(f"f16-autopilot: error: {e}", file=sys.stderr)
         return 3

@@ -12,21 +12,27 @@ Results (values = MAV_RESULT, so the MAVLink layer can forward them unchanged):
   belongs to another mode (the mode is never switched implicitly: select the mode first,
   it takes its references from the state, then send targets), a mode change whose guard fails
   (e.g. alpha outside the on-board model), or any target before the core has seen a state.
-- ``UNSUPPORTED``: a command these laws do not implement (MISSION mode, unknown types).
+- ``UNSUPPORTED``: a command these laws do not implement (unknown types).
 
 Mode/target table (anything else is TEMPORARILY_REJECTED):
 
-================== ========== ======================== ===============================
-command            ATTITUDE   PILOT                    AUTOPILOT
-================== ========== ======================== ===============================
-SetAttitudeTarget  all fields roll only (alpha/beta    roll only (switches to roll hold,
+================== ========== ======================== =============================== ========
+command            ATTITUDE   PILOT                    AUTOPILOT                       MISSION
+================== ========== ======================== =============================== ========
+SetAttitudeTarget  all fields roll only (alpha/beta    roll only (switches to roll hold, --
                               None)                    limited to the bank limit)
-SetLoadFactor      --         n_z (+ roll)             --
-SetAltitude        --         --                       altitude (+ climb rate)
-SetHeading         --         --                       heading (switches to heading hold)
-SetAirspeed        yes        yes                      yes
-SetParam           yes        yes                      yes (also before reset)
-================== ========== ======================== ===============================
+SetLoadFactor      --         n_z (+ roll)             --                              --
+SetAltitude        --         --                       altitude (+ climb rate)         --
+SetHeading         --         --                       heading (switches to heading    --
+                                                       hold)
+SetMissionTargets  --         --                       --                              yes
+SetAirspeed        yes        yes                      yes                             yes
+SetParam           yes        yes                      yes (also before reset)         yes
+================== ========== ======================== =============================== ========
+
+MISSION's targets belong to the waypoint guidance (``autopilot.guidance``, driven by the
+MAVLink layer's mission runner), which sends SetMissionTargets every frame; a ground station
+changes them through the mission (or DO_CHANGE_SPEED, which is SetAirspeed).
 """
 
 from __future__ import annotations
@@ -138,8 +144,23 @@ class SetParam:
     """New value, in the field's unit."""
 
 
+@dataclass(frozen=True)
+class SetMissionTargets:
+    """MISSION mode: the guidance's references (SI: it is machine-generated, not typed by a
+    human); ``None`` keeps the present target."""
+
+    roll_rad: float | None = None
+    """Bank reference [rad], limited to the mission bank limit."""
+    altitude_m: float | None = None
+    """Altitude target above MSL [m]."""
+    climb_rate_mps: float | None = None
+    """Climb/descent rate magnitude toward the altitude target [m/s]."""
+    airspeed_mps: float | None = None
+    """Airspeed target [m/s]."""
+
+
 Command = SetMode | SetAttitudeTarget | SetLoadFactor | SetAltitude | SetAirspeed | SetHeading \
-    | SetParam
+    | SetParam | SetMissionTargets
 
 
 def _ok(reason: str = "") -> CommandResult:
@@ -203,6 +224,8 @@ def _dispatch(core: AutopilotCore, command: object) -> CommandResult:
         return _set_param(core, command)
     if isinstance(command, SetMode):
         return _set_mode(core, command)
+    if isinstance(command, SetMissionTargets):
+        return _set_mission_targets(core, command)
     if not isinstance(command, (SetAttitudeTarget, SetLoadFactor, SetAltitude, SetAirspeed,
                                 SetHeading)):
         return _unsupported(f"unknown command type {type(command).__name__}")
@@ -224,6 +247,8 @@ def _dispatch(core: AutopilotCore, command: object) -> CommandResult:
             _within("roll_deg", roll, -lim / _D, lim / _D, "deg")
         if not core.is_reset:
             return _later("no navigation state received yet")
+        if mode == CustomMode.MISSION:
+            return _later("MISSION mode: the guidance sets the roll reference")
         if mode != CustomMode.ATTITUDE and (alpha is not None or beta is not None):
             return _later(f"alpha/beta targets need ATTITUDE mode (now {mode.name})")
         t = core.targets
@@ -288,6 +313,37 @@ def _dispatch(core: AutopilotCore, command: object) -> CommandResult:
     if not core.is_reset:
         return _later("no navigation state received yet")
     core._set_targets(replace(core.targets, airspeed_mps=v))
+    return _ok()
+
+
+def _set_mission_targets(core: AutopilotCore, command: SetMissionTargets) -> CommandResult:
+    p = core.params
+    roll = _number("roll_rad", command.roll_rad, optional=True)
+    alt = _number("altitude_m", command.altitude_m, optional=True)
+    rate = _number("climb_rate_mps", command.climb_rate_mps, optional=True)
+    v = _number("airspeed_mps", command.airspeed_mps, optional=True)
+    if roll is not None:
+        lim = p.mission_bank_max_rad
+        roll = min(max(roll, -lim), lim)
+    if alt is not None:
+        _within("altitude_m", alt, p.altitude_min_m, p.altitude_max_m, "m")
+    if rate is not None:
+        rate = abs(rate)
+        if rate == 0.0:
+            return _deny("climb_rate_mps: must be non-zero")
+        _within("climb_rate_mps", rate, 0.0, p.climb_rate_max_mps, "m/s")
+    if v is not None:
+        _within("airspeed_mps", v, p.airspeed_min_mps, p.airspeed_max_mps, "m/s")
+    if not core.is_reset:
+        return _later("no navigation state received yet")
+    if core.mode != CustomMode.MISSION:
+        return _later(f"mission targets need MISSION mode (now {core.mode.name})")
+    t = core.targets
+    core._set_targets(replace(
+        t, roll_rad=t.roll_rad if roll is None else roll,
+        altitude_m=t.altitude_m if alt is None else alt,
+        climb_rate_mps=t.climb_rate_mps if rate is None else rate,
+        airspeed_mps=t.airspeed_mps if v is None else v, lateral=LateralMode.ROLL_HOLD))
     return _ok()
 
 

@@ -4,7 +4,8 @@ the targets a mode takes from the aircraft's state on entry (bumpless switching)
 - ATTITUDE  tracks alpha, beta, roll targets;
 - PILOT     tracks a load factor and a roll angle (the paper's pilot-in-the-loop CAS);
 - AUTOPILOT holds altitude (ramping at a climb rate) and a roll angle or a heading;
-- MISSION   is reserved (not supported by these laws).
+- MISSION   flies AUTOPILOT's altitude and airspeed laws with the roll reference from the
+            waypoint guidance (``autopilot.guidance``), which sets its targets every frame.
 The airspeed target is held by the autothrottle in every mode.
 
 On entry a mode takes its references from the present state: alpha/roll/load factor/heading
@@ -31,16 +32,18 @@ from autopilot.nav import NavState
 from autopilot.protocol import CustomMode
 
 ACTIVE_MODES: tuple[CustomMode, ...] = (CustomMode.ATTITUDE, CustomMode.PILOT,
-                                        CustomMode.AUTOPILOT)
+                                        CustomMode.AUTOPILOT, CustomMode.MISSION)
 """Modes these laws can fly."""
 
 TRANSITIONS: Mapping[CustomMode, frozenset[CustomMode]] = MappingProxyType({
-    CustomMode.ATTITUDE: frozenset({CustomMode.PILOT, CustomMode.AUTOPILOT}),
-    CustomMode.PILOT: frozenset({CustomMode.ATTITUDE, CustomMode.AUTOPILOT}),
-    CustomMode.AUTOPILOT: frozenset({CustomMode.ATTITUDE, CustomMode.PILOT}),
+    CustomMode.ATTITUDE: frozenset({CustomMode.PILOT, CustomMode.AUTOPILOT, CustomMode.MISSION}),
+    CustomMode.PILOT: frozenset({CustomMode.ATTITUDE, CustomMode.AUTOPILOT, CustomMode.MISSION}),
+    CustomMode.AUTOPILOT: frozenset({CustomMode.ATTITUDE, CustomMode.PILOT, CustomMode.MISSION}),
+    CustomMode.MISSION: frozenset({CustomMode.ATTITUDE, CustomMode.PILOT, CustomMode.AUTOPILOT}),
 })
 """Allowed mode changes (each subject to :func:`guard`). Re-selecting the current mode is a
-no-op (accepted, references kept). MISSION appears nowhere: it is unsupported."""
+no-op (accepted, references kept). Whether a mission is loaded is the MAVLink layer's check
+(``autopilot.mavlink.gcs``), not this table's."""
 
 MODEL_ALPHA_MIN_RAD = -10.0 * math.pi / 180.0
 """Lower edge of the Morelli fit box (alpha -10..45 deg): no mode engages outside it."""
@@ -120,10 +123,12 @@ def guard(target: CustomMode, nav: NavState, params: ControlParams) -> str | Non
     for ok, reason in checks:
         if not ok:
             return reason
-    if target == CustomMode.AUTOPILOT and abs(nav.phi_rad) > min(2.0 * params.bank_max_rad,
-                                                                  params.roll_max_rad):
-        return (f"|roll| {math.degrees(abs(nav.phi_rad)):.1f} deg too large to engage "
-                f"AUTOPILOT (bank limit {math.degrees(params.bank_max_rad):.0f} deg)")
+    if target in (CustomMode.AUTOPILOT, CustomMode.MISSION):
+        bank = params.bank_max_rad if target == CustomMode.AUTOPILOT \
+            else params.mission_bank_max_rad
+        if abs(nav.phi_rad) > min(2.0 * bank, params.roll_max_rad):
+            return (f"|roll| {math.degrees(abs(nav.phi_rad)):.1f} deg too large to engage "
+                    f"{target.name} (bank limit {math.degrees(bank):.0f} deg)")
     return None
 
 
@@ -152,9 +157,12 @@ def entry_targets(mode: CustomMode, nav: NavState, previous: Targets,
     """Targets of ``mode`` taken from the present state (the airspeed target is kept).
 
     AUTOPILOT holds the altitude where the present climb rate can be stopped without
-    reversing (level flight: the present altitude) and the present heading."""
+    reversing (level flight: the present altitude) and the present heading. MISSION starts
+    the same way but in roll hold at the present (limited) bank: the guidance replaces these
+    targets from the next frame on."""
     alpha = min(max(nav.alpha_rad, params.alpha_min_rad), params.alpha_max_rad)
-    roll_lim = params.bank_max_rad if mode == CustomMode.AUTOPILOT else params.roll_max_rad
+    roll_lim = params.bank_max_rad if mode == CustomMode.AUTOPILOT else \
+        params.mission_bank_max_rad if mode == CustomMode.MISSION else params.roll_max_rad
     roll = min(max(nav.phi_rad, -roll_lim), roll_lim)
     nz = min(max(nav.nz_g, params.nz_min_g), params.nz_max_g)
     alt = stopping_altitude(nav.altitude_m, nav.climb_rate_mps, params)
@@ -162,4 +170,5 @@ def entry_targets(mode: CustomMode, nav: NavState, previous: Targets,
     return replace(
         previous, mode=mode, alpha_rad=alpha, beta_rad=0.0, roll_rad=roll, nz_g=nz,
         altitude_m=alt, climb_rate_mps=params.climb_rate_default_mps,
-        heading_rad=nav.psi_rad, lateral=LateralMode.HEADING_HOLD)
+        heading_rad=nav.psi_rad,
+        lateral=LateralMode.ROLL_HOLD if mode == CustomMode.MISSION else LateralMode.HEADING_HOLD)

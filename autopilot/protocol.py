@@ -16,7 +16,7 @@ class CustomMode(IntEnum):
     ATTITUDE = 1  # alpha / beta / roll tracking
     PILOT = 2  # load factor + roll (the pilot's mode)
     AUTOPILOT = 3  # altitude + climb rate, airspeed, roll or heading hold
-    MISSION = 4  # waypoint guidance (reserved for the mission issue)
+    MISSION = 4  # AUTOPILOT longitudinal laws + waypoint guidance (autopilot.guidance)
 
 
 # HIL_ACTUATOR_CONTROLS.controls[] channel map (PX4 order: roll, pitch, yaw, throttle).

@@ -4,10 +4,15 @@ Subcommands:
 - ``simulate SCENARIO.yaml --out DIR``: fly a scenario offline (plant and autopilot in one
   process, through the MAVLink codec) and write ``timeseries.csv``, ``metrics.json`` and
   figures.
-- ``run SCENARIO.yaml --launch [--speed N|max] --out DIR``: start ``f16-sitl serve`` and
-  ``f16-autopilot`` on ephemeral ports, fly the scenario's commands over MAVLink as a ground
-  station at exact simulation steps (``gcs_tools.launcher``), stop both, and write the same
-  outputs as ``simulate`` (bit for bit the same ``timeseries.csv``).
+- ``run MISSION.yaml [--connect ENDPOINT] [--record FILE.rrd] [--tlog FILE.tlog] [--out DIR]``:
+  fly a scenario (commands, ``wait`` steps, ``expect`` checks) on whatever autopilot is
+  listening, as a ground station (``gcs_tools.live_run``); exit 0 only when every command was
+  acknowledged and every expectation held.
+- ``run SCENARIO.yaml --launch [--speed N|max] --out DIR [--record FILE.rrd]``: start
+  ``f16-sitl serve`` and ``f16-autopilot`` on ephemeral ports, fly the scenario's commands
+  over MAVLink as a ground station at exact simulation steps (``gcs_tools.launcher``; wait
+  steps are refused), stop both, write the same outputs as ``simulate`` (bit for bit the
+  same ``timeseries.csv``) and check the expectations on that record.
 - ``record --connect HOST:PORT --out FILE.rrd [--tlog FILE.tlog] [--serve|--spawn]``: be a
   ground station of a running autopilot and record its telemetry to Rerun (and a tlog).
 
@@ -22,7 +27,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gcs_tools import gcs_commands
+from gcs_tools import gcs_commands, mission_cli
+
+DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
+"""Where an autopilot sends its telemetry by default (``gcs_tools.client.DEFAULT_ENDPOINT``)."""
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -49,6 +57,14 @@ def _simulate(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     out = write_outputs(result, args.out, figures=not args.no_figures)
     print(f"{scenario.name}: {result.rows} steps ({scenario.duration_s:g} s) -> {out}")
+    if scenario.expect:
+        from gcs_tools.live_run import check_expectations, offline_series, write_report
+
+        checks = check_expectations(scenario.expect, offline_series(result))
+        held = _report_expectations(checks)
+        write_report(out / "report.json", scenario.name, held,
+                     [f"{e.text}: FAILED ({e.detail})" for e in checks if not e.ok], checks)
+        return EXIT_OK if held else EXIT_FAILED
     return EXIT_OK
 
 
@@ -63,21 +79,84 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_simulate)
 
 
+def _report_expectations(results: list[Any]) -> bool:
+    """Print each expectation's verdict; True when all held."""
+    for e in results:
+        print(f"{'ok' if e.ok else 'FAILED'}: {e.text} ({e.detail})",
+              file=sys.stdout if e.ok else sys.stderr)
+    return all(e.ok for e in results)
+
+
 def _run(args: argparse.Namespace) -> int:
-    from gcs_tools.launcher import LaunchConfig, LaunchError, launch
     from gcs_tools.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as e:
+        print(f"f16-gcs run: invalid scenario:\n{e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.launch:
+        return _run_launch(args, scenario)
+    if args.speed is not None:
+        print("f16-gcs run: --speed needs --launch (a live run flies at the plant's pace)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return _run_live(args, scenario)
+
+
+def _run_live(args: argparse.Namespace, scenario: Any) -> int:
+    from gcs_tools.client import Endpoint
+    from gcs_tools.live_run import LiveConfig, run_live, write_live_outputs
+
+    try:
+        Endpoint.parse(args.connect)
+    except ValueError as e:
+        print(f"f16-gcs run: invalid input: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    cfg = LiveConfig(connect=args.connect, connect_timeout_s=args.connect_timeout_s,
+                     record=args.record, tlog=args.tlog)
+    try:
+        res = run_live(scenario, cfg)
+    except KeyboardInterrupt:
+        print("f16-gcs run: interrupted", file=sys.stderr)
+        return 130
+    except OSError as e:
+        print(f"f16-gcs run: error: {e}", file=sys.stderr)
+        return EXIT_FAILED
+    _report_expectations(res.expectations)
+    if args.out is not None:
+        write_live_outputs(res, args.out)
+    for f in res.failures:
+        if not f.startswith("expect["):
+            print(f"f16-gcs run: FAILED: {f}", file=sys.stderr)
+    accepted = sum(1 for s in res.steps if s["result"] in ("ACCEPTED", "MET"))
+    print(f"{scenario.name}: {accepted}/{len(scenario.steps)} steps, {len(res.rows)} "
+          f"telemetry samples, {sum(e.ok for e in res.expectations)}/"
+          f"{len(res.expectations)} expectations held: {'OK' if res.ok else 'FAILED'}"
+          + (f" -> {args.out}" if args.out is not None else ""))
+    return EXIT_OK if res.ok else EXIT_FAILED
+
+
+def _run_launch(args: argparse.Namespace, scenario: Any) -> int:
+    from gcs_tools.launcher import LaunchConfig, LaunchError, launch
+    from gcs_tools.live_run import check_expectations, offline_series, write_report
+    from gcs_tools.scenario import ScenarioError
     from gcs_tools.simulate import SimulationError, write_outputs
 
-    if not args.launch:
-        print("f16-gcs run: only --launch is implemented (start both processes)",
-              file=sys.stderr)
+    speed = args.speed if args.speed is not None else "max"
+    if args.out is None:
+        print("f16-gcs run: --launch needs --out DIR", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.tlog is not None:
+        print("f16-gcs run: --tlog records a live run (without --launch); with --launch use "
+              "--record FILE.rrd", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         from sitl.clock import parse_speed
 
-        parse_speed(args.speed)
-        scenario = load_scenario(args.scenario)
-        result = launch(scenario, args.out / "logs", LaunchConfig(speed=args.speed),
+        parse_speed(speed)
+        scenario.commands  # noqa: B018 - raises ScenarioError for wait steps
+        result = launch(scenario, args.out / "logs", LaunchConfig(speed=speed),
                         say=lambda s: print(f"f16-gcs run: {s}", file=sys.stderr))
     except (ScenarioError, ValueError) as e:
         print(f"f16-gcs run: invalid input:\n{e}", file=sys.stderr)
@@ -87,6 +166,10 @@ def _run(args: argparse.Namespace) -> int:
         if e.result is not None and e.result.rows >= 1:
             out = write_outputs(e.result, args.out, figures=False)
             print(f"partial record ({e.result.rows} rows) written to {out}", file=sys.stderr)
+            if args.record is not None:
+                from gcs_tools.recorder import record_timeseries
+
+                record_timeseries(e.result, args.record)
         return EXIT_FAILED
     except (LaunchError, OSError) as e:
         print(f"f16-gcs run: error: {e}", file=sys.stderr)
@@ -95,21 +178,44 @@ def _run(args: argparse.Namespace) -> int:
         print("f16-gcs run: interrupted; both processes stopped", file=sys.stderr)
         return 130
     out = write_outputs(result, args.out, figures=not args.no_figures)
+    if args.record is not None:
+        from gcs_tools.recorder import record_timeseries
+
+        record_timeseries(result, args.record)
+    checks = check_expectations(scenario.expect, offline_series(result))
+    held = _report_expectations(checks)
+    write_report(args.out / "report.json", scenario.name, held,
+                 [f"{e.text}: FAILED ({e.detail})" for e in checks if not e.ok], checks)
     print(f"{scenario.name}: {result.rows} steps ({scenario.duration_s:g} s) over UDP at "
-          f"speed {args.speed} -> {out}")
-    return EXIT_OK
+          f"speed {speed} -> {out}" + ("" if held else ": expectations FAILED"))
+    return EXIT_OK if held else EXIT_FAILED
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("run", help="fly a scenario through the real plant and autopilot "
-                       "processes (--launch), write CSV, metrics, figures",
-                       description="Start f16-sitl serve and f16-autopilot on ephemeral ports, "
-                       "fly the scenario's commands over MAVLink at exact simulation steps, "
-                       "and write the same outputs as simulate.")
-    p.add_argument("scenario", type=Path, help="scenario YAML file")
-    p.add_argument("--launch", action="store_true", help="start both processes (required)")
-    p.add_argument("--speed", default="max", help="plant pacing: 1, N or max (max)")
-    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p = sub.add_parser("run", help="fly a scenario/mission on a live autopilot, or through "
+                       "both real processes started for it (--launch)",
+                       description="Without --launch: connect to a listening autopilot "
+                       "(--connect), fly the scenario's commands and wait steps on its "
+                       "telemetry's simulation time, each command awaiting its ACK, then "
+                       "check the expectations. With --launch: start f16-sitl serve and "
+                       "f16-autopilot on ephemeral ports, fly the commands at exact "
+                       "simulation steps (no wait steps), write the same outputs as simulate "
+                       "and check the expectations on that record. Exit 0 only when every "
+                       "command was accepted and every expectation held.")
+    p.add_argument("scenario", type=Path, help="scenario / mission YAML file")
+    p.add_argument("--launch", action="store_true", help="start both processes")
+    p.add_argument("--connect", default=DEFAULT_CONNECT,
+                   help=f"autopilot endpoint without --launch ({DEFAULT_CONNECT}; "
+                   "udpout:HOST:PORT for an autopilot's --gcs-listen)")
+    p.add_argument("--connect-timeout-s", type=float, default=15.0,
+                   help="wall time for the vehicle's first HEARTBEAT and telemetry (15)")
+    p.add_argument("--speed", default=None, help="plant pacing with --launch: 1, N or max (max)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (required with --launch): live, telemetry.csv at "
+                   "the telemetry rate + report.json; --launch, simulate's outputs + "
+                   "report.json")
+    p.add_argument("--record", type=Path, default=None, help="Rerun .rrd of the flight")
+    p.add_argument("--tlog", type=Path, default=None, help="MAVLink .tlog (live run)")
     p.add_argument("--no-figures", action="store_true", help="CSV and metrics only")
     p.set_defaults(func=_run)
 
@@ -161,6 +267,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_run(sub)
     _add_record(sub)
     gcs_commands.register(sub)  # status, mode, altitude, speed, attitude, nz, param, ...
+    mission_cli.register(sub)  # mission upload FILE | download [--out FILE] | clear
     return parser
 
 

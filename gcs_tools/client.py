@@ -305,7 +305,17 @@ class Telemetry:
         return mode_label(self.custom_mode)
 
 
-Event = VehicleHeartbeat | Ack | StatusText | ParamValue | ParamError | Telemetry
+@dataclass(frozen=True)
+class MissionMessage:
+    """A MISSION_* message of the vehicle, undecoded (``gcs_tools.mission_client`` runs the
+    mission protocol on it)."""
+
+    msg: Any
+    """The pymavlink message."""
+
+
+Event = VehicleHeartbeat | Ack | StatusText | ParamValue | ParamError | Telemetry \
+    | MissionMessage
 
 
 def _finite_or_none(v: float) -> float | None:
@@ -386,6 +396,10 @@ class GcsProtocol:
     def send_param_request_read(self, name: str = "", index: int = -1) -> None:
         s, c = self._tgt()
         self._codec.param_request_read_send(s, c, name.encode("ascii"), index)
+
+    def send_message(self, msg: Any) -> None:
+        """Queue any pymavlink message (e.g. the mission protocol's)."""
+        self._codec.send(msg)
 
     def send_param_set(self, name: str, value: float) -> None:
         s, c = self._tgt()
@@ -483,6 +497,8 @@ class GcsProtocol:
                                int(m.param_count))
         elif kind == "PARAM_ERROR":
             event = ParamError(_text(m.param_id), int(m.param_index), int(m.error))
+        elif kind.startswith("MISSION_"):
+            event = MissionMessage(m)
         self.latest = replace(self.latest, link=self._link(now), **up)
         if kind == "ATTITUDE":
             event = self.latest  # one sample per ATTITUDE, the fastest stream

@@ -27,8 +27,36 @@ The envelope here is the scenario format's, deliberately a little wider than the
 own limits (``ControlParams``): a target the present autopilot parameters refuse is the
 command handler's to reject, at run time, with its reason.
 
-Extending: a future step kind (``wait``, ``expect``) is another model with its own keys;
-``Step`` then becomes a union discriminated by the key that names the kind.
+Live flight (``f16-gcs run`` without ``--launch``) extends the same format:
+
+    commands:
+      - {at_s: 0, mode: AUTOPILOT}
+      - {at_s: 1, altitude_m: 4000, climb_rate_mps: 20}
+      - {wait: {altitude_m: {below: 4010}}, timeout_s: 60}     # a wait step
+      - {after_s: 10, airspeed_mps: 180}                        # timed from the wait
+    expect:                                                     # checked at the end
+      - {field: altitude_m, within: [3990, 4010]}               # final value
+      - {field: nz_g, max: 2.5}                                 # largest over the flight
+      - {field: mode, equals: AUTOPILOT}
+
+Step kinds of ``commands`` (told apart by their keys): a *timed command* (``at_s``, time from
+the start of the run, as before), a *relative command* (``after_s``, time after the previous
+entry: the previous command's time, or the moment the previous wait was met) and a *wait*
+(``wait: {FIELD: CONDITION, ...}`` with ``timeout_s``: every condition must hold on one
+telemetry sample). Conditions: ``{below: X}``, ``{above: X}``, ``{within: [LO, HI]}`` (closed)
+on numeric fields, ``{equals: NAME}`` on ``mode``; fields are :data:`TELEMETRY_FIELDS`.
+After a wait the times are unknown in advance, so an ``at_s`` entry there is an error
+(use ``after_s``). A wait's ``timeout_s`` and ``duration_s`` are simulation time: the run
+ends at ``duration_s`` whatever is left, and a step not reached by then fails the run.
+
+``expect`` entries: ``{field: F, <check>...}``; ``below``/``above``/``within``/``equals``
+test the final value of ``F``, ``max: X`` that its largest value over the flight is ``<= X``
+and ``min: X`` that its smallest is ``>= X``; several checks in one entry must all hold.
+
+Offline (``f16-gcs simulate``, ``f16-gcs run --launch``) commands are applied at exact control
+steps from a plan made before flying: ``after_s`` entries are resolved to absolute times
+there, but a wait step is refused (:attr:`Scenario.commands` raises :class:`ScenarioError`
+naming it); expectations are checked on the offline record (the same field names).
 """
 
 from __future__ import annotations
@@ -37,7 +65,15 @@ import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    model_validator,
+)
 
 # Envelope of the scenario format (boundary units, as the file is written).
 ALPHA_MIN_DEG, ALPHA_MAX_DEG = -10.0, 30.0
@@ -88,13 +124,18 @@ class TrimCondition(BaseModel):
     """Trim true airspeed [m/s]."""
 
 
-class CommandStep(BaseModel):
-    """Ground-station input applied when the simulation time reaches ``at_s``."""
+class _Targets(BaseModel):
+    """The target keys of a command entry (see the module docstring)."""
 
     model_config = _STRICT
 
-    at_s: float = Field(ge=0.0)
-    """Simulation time at which the command is sent [s]."""
+    @model_validator(mode="before")
+    @classmethod
+    def _one_time(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "at_s" in data and "after_s" in data:
+            raise ValueError("give at_s or after_s, not both")
+        return data
+
     mode: Literal["ATTITUDE", "PILOT", "AUTOPILOT"] | None = None
     """Mode to select (applied before the targets of the same entry)."""
     alpha_deg: float | None = _f(ALPHA_MIN_DEG, ALPHA_MAX_DEG)
@@ -118,7 +159,7 @@ class CommandStep(BaseModel):
     """Heading target [deg] (AUTOPILOT heading hold)."""
 
     @model_validator(mode="after")
-    def _consistent(self) -> CommandStep:
+    def _consistent(self) -> _Targets:
         if all(getattr(self, k) is None for k in TARGET_KEYS + ("mode",)):
             raise ValueError("an entry needs a mode or at least one target key")
         if self.alpha_deg is not None and self.alpha_delta_deg is not None:
@@ -133,12 +174,186 @@ class CommandStep(BaseModel):
         return self
 
 
+class CommandStep(_Targets):
+    """Ground-station input applied when the simulation time reaches ``at_s``."""
+
+    at_s: float = Field(ge=0.0)
+    """Simulation time at which the command is sent, from the start of the run [s]."""
+
+
+class AfterStep(_Targets):
+    """Ground-station input applied ``after_s`` after the previous entry."""
+
+    after_s: float = Field(ge=0.0, le=DURATION_MAX_S)
+    """Delay after the previous entry's time (a command's, or when a wait was met) [s]."""
+
+    def at(self, at_s: float) -> CommandStep:
+        """The same input as a timed command at ``at_s`` [s]."""
+        return CommandStep.model_validate(
+            dict(self.model_dump(exclude={"after_s"}, exclude_none=True), at_s=at_s))
+
+
+TELEMETRY_FIELDS: dict[str, str] = {
+    "time_s": "s", "altitude_m": "m", "airspeed_mps": "m/s", "climb_rate_mps": "m/s",
+    "nz_g": "g", "alpha_deg": "deg", "beta_deg": "deg", "roll_deg": "deg",
+    "pitch_deg": "deg", "heading_deg": "deg", "throttle": "0..1", "elevator_deg": "deg",
+    "aileron_deg": "deg", "rudder_deg": "deg", "altitude_ref_m": "m",
+    "airspeed_ref_mps": "m/s", "climb_rate_ref_mps": "m/s", "nz_ref_g": "g",
+    "alpha_ref_deg": "deg", "roll_ref_deg": "deg", "mode": "name",
+}
+"""Fields a wait or an expectation may test -> unit. Live they come from the client's
+``Telemetry`` sample (angles converted to degrees, ``time_s`` from the run's start), offline
+from the record's columns (``roll_deg`` = ``phi_deg``, ``pitch_deg`` = ``theta_deg``,
+``heading_deg`` = ``psi_deg``)."""
+
+
+def _check_field(name: str) -> None:
+    if name not in TELEMETRY_FIELDS:
+        raise ValueError(f"{name}: unknown field (one of {', '.join(TELEMETRY_FIELDS)})")
+
+
+class Condition(BaseModel):
+    """One test of one field's value (exactly one key)."""
+
+    model_config = _STRICT
+
+    below: float | None = None
+    """Holds when the value is ``< below``."""
+    above: float | None = None
+    """Holds when the value is ``> above``."""
+    within: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    """Holds when ``LO <= value <= HI``."""
+    equals: str | None = None
+    """Holds when the value (a mode name) equals it."""
+
+    @model_validator(mode="after")
+    def _one(self) -> Condition:
+        given = [k for k in ("below", "above", "within", "equals") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of below, above, within, equals")
+        if self.within is not None and self.within[0] > self.within[1]:
+            raise ValueError(f"within: [{self.within[0]:g}, {self.within[1]:g}] is empty "
+                             "(LO > HI)")
+        return self
+
+    def holds(self, value: float | str | None) -> bool:
+        """Whether ``value`` passes (None, NaN or a wrong type never does)."""
+        if value is None:
+            return False
+        if self.equals is not None:
+            return isinstance(value, str) and value.upper() == self.equals.upper()
+        if isinstance(value, str) or not math.isfinite(value):
+            return False
+        if self.below is not None:
+            return value < self.below
+        if self.above is not None:
+            return value > self.above
+        assert self.within is not None
+        return self.within[0] <= value <= self.within[1]
+
+    def describe(self) -> str:
+        if self.within is not None:
+            return f"within [{self.within[0]:g}, {self.within[1]:g}]"
+        k = "below" if self.below is not None else "above" if self.above is not None else "equals"
+        v = getattr(self, k)
+        return f"{k} {v:g}" if isinstance(v, float | int) else f"{k} {v}"
+
+
+def _check_condition(name: str, cond: Condition) -> None:
+    _check_field(name)
+    if name == "mode":
+        if cond.equals is None:
+            raise ValueError("mode: only {equals: NAME} applies to the mode")
+        if cond.equals.upper() not in MODE_NAMES:
+            raise ValueError(f"mode: unknown mode {cond.equals!r} (one of "
+                             f"{', '.join(MODE_NAMES)})")
+    elif cond.equals is not None:
+        raise ValueError(f"{name}: equals applies to mode only (use below, above, within)")
+
+
+class WaitStep(BaseModel):
+    """Hold the script until every condition holds on one telemetry sample."""
+
+    model_config = _STRICT
+
+    wait: dict[str, Condition] = Field(min_length=1)
+    """Field -> condition (all must hold at once)."""
+    timeout_s: float = Field(gt=0.0, le=DURATION_MAX_S)
+    """Simulation time allowed [s]; the run fails when it passes."""
+
+    @model_validator(mode="after")
+    def _fields(self) -> WaitStep:
+        for name, cond in self.wait.items():
+            try:
+                _check_condition(name, cond)
+            except ValueError as e:
+                raise ValueError(f"wait.{e}") from None
+        return self
+
+    def describe(self) -> str:
+        return " and ".join(f"{k} {c.describe()}" for k, c in self.wait.items())
+
+
+class Expectation(BaseModel):
+    """An assertion checked at the end of the run (see the module docstring)."""
+
+    model_config = _STRICT
+
+    field: str
+    """Field tested (:data:`TELEMETRY_FIELDS`)."""
+    below: float | None = None
+    """Final value ``< below``."""
+    above: float | None = None
+    """Final value ``> above``."""
+    within: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    """Final value in ``[LO, HI]``."""
+    equals: str | None = None
+    """Final mode name."""
+    max: float | None = None
+    """Largest value over the flight ``<= max``."""
+    min: float | None = None
+    """Smallest value over the flight ``>= min``."""
+
+    @model_validator(mode="after")
+    def _valid(self) -> Expectation:
+        _check_field(self.field)
+        finals = [k for k in ("below", "above", "within", "equals") if getattr(self, k) is not None]
+        if not finals and self.max is None and self.min is None:
+            raise ValueError("give a check: below, above, within, equals, max or min")
+        if len(finals) > 1:
+            raise ValueError(f"{' and '.join(finals)}: give one final-value check per entry")
+        if self.field == "mode" and (self.max is not None or self.min is not None
+                                     or self.equals is None):
+            raise ValueError("mode: only equals applies to the mode")
+        if finals:
+            _check_condition(self.field, self.final_condition())  # type: ignore[arg-type]
+        return self
+
+    def final_condition(self) -> Condition | None:
+        """The final-value test as a :class:`Condition` (None when there is none)."""
+        keys = {k: getattr(self, k) for k in ("below", "above", "within", "equals")
+                if getattr(self, k) is not None}
+        return Condition.model_validate(keys) if keys else None
+
+
 TARGET_KEYS: tuple[str, ...] = ("alpha_deg", "alpha_delta_deg", "beta_deg", "roll_deg", "nz_g",
                                 "altitude_m", "climb_rate_mps", "airspeed_mps", "heading_deg")
 """Keys of :class:`CommandStep` that set a target."""
 
-Step = CommandStep
-"""One entry of ``commands`` (a union of step kinds once ``wait``/``expect`` arrive)."""
+_STEP_TAGS = {"<at_s>": CommandStep, "<after_s>": AfterStep, "<wait>": WaitStep}
+
+
+def _step_kind(v: Any) -> str:
+    if isinstance(v, dict):
+        return "<wait>" if "wait" in v else "<after_s>" if "after_s" in v else "<at_s>"
+    return next((t for t, cls in _STEP_TAGS.items() if isinstance(v, cls)), "<at_s>")
+
+
+Step = Annotated[
+    Annotated[CommandStep, Tag("<at_s>")] | Annotated[AfterStep, Tag("<after_s>")]
+    | Annotated[WaitStep, Tag("<wait>")],
+    Discriminator(_step_kind)]
+"""One entry of ``commands``: a timed command, a relative command or a wait (by its keys)."""
 
 
 class Scenario(BaseModel):
@@ -154,29 +369,71 @@ class Scenario(BaseModel):
     """Initial condition."""
     duration_s: float = Field(gt=0.0, le=DURATION_MAX_S)
     """Simulated time [s]."""
-    commands: list[Step] = Field(default_factory=list)
-    """Time-ordered ground-station input."""
+    steps: list[Step] = Field(default_factory=list, alias="commands")
+    """Ordered ground-station input and waits (the file's ``commands`` list)."""
+    expect: list[Expectation] = Field(default_factory=list)
+    """Assertions checked at the end of the run."""
 
     @model_validator(mode="after")
     def _ordered(self) -> Scenario:
         problems = []
-        prev = 0.0
-        for i, c in enumerate(self.commands):
-            if c.at_s < prev:
-                problems.append(f"commands[{i}].at_s: {c.at_s:g} s is earlier than the "
-                                f"previous entry's {prev:g} s (time must not go backwards)")
-            if c.at_s > self.duration_s:
-                problems.append(f"commands[{i}].at_s: {c.at_s:g} s is after the end of the "
-                                f"run (duration_s {self.duration_s:g} s)")
-            prev = max(prev, c.at_s)
+        prev = 0.0  # earliest time of the previous entry (a wait met at once)
+        waited = False
+        for i, c in enumerate(self.steps):
+            if isinstance(c, WaitStep):
+                waited = True
+                continue
+            if isinstance(c, CommandStep):
+                if waited:
+                    problems.append(f"commands[{i}].at_s: after a wait step the times are "
+                                    f"not known in advance: use after_s (relative to the "
+                                    f"previous entry)")
+                    continue
+                if c.at_s < prev:
+                    problems.append(f"commands[{i}].at_s: {c.at_s:g} s is earlier than the "
+                                    f"previous entry's {prev:g} s (time must not go "
+                                    f"backwards)")
+                t, key = c.at_s, "at_s"
+            else:
+                t, key = prev + c.after_s, "after_s"
+            if t > self.duration_s:
+                problems.append(f"commands[{i}].{key}: t = {t:g} s"
+                                f"{' at the earliest' if waited else ''} is after the end of "
+                                f"the run (duration_s {self.duration_s:g} s)")
+            prev = max(prev, t)
         if problems:
             raise ValueError("; ".join(problems))
         return self
+
+    @property
+    def waits(self) -> list[int]:
+        """Indices of the wait steps."""
+        return [i for i, c in enumerate(self.steps) if isinstance(c, WaitStep)]
+
+    @property
+    def commands(self) -> list[CommandStep]:
+        """The entries as timed commands for an offline plan (``after_s`` resolved);
+        :class:`ScenarioError` when there is a wait step (it needs live telemetry)."""
+        if self.waits:
+            i = self.waits[0]
+            raise ScenarioError(
+                f"{self.name}: commands[{i}].wait: a wait step needs live telemetry; fly this "
+                f"scenario with `f16-gcs run` without --launch (simulate and --launch apply "
+                f"commands at exact steps planned before flying)")
+        out: list[CommandStep] = []
+        prev = 0.0
+        for c in self.steps:
+            step = c if isinstance(c, CommandStep) else c.at(prev + c.after_s)  # type: ignore[union-attr]
+            prev = step.at_s
+            out.append(step)
+        return out
 
 
 def _loc(loc: tuple[int | str, ...]) -> str:
     out = ""
     for part in loc:
+        if isinstance(part, str) and part in _STEP_TAGS:
+            continue  # the step kind the discriminator picked
         out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
     return out
 
@@ -220,7 +477,7 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, str(p))
 
 
-def resolve_alpha(step: CommandStep, alpha_trim_deg: float, index: int) -> float | None:
+def resolve_alpha(step: _Targets, alpha_trim_deg: float, index: int) -> float | None:
     """The absolute alpha target [deg] of ``step`` (``alpha_delta_deg`` added to the trim
     alpha), checked against the envelope; ``None`` when the entry sets no alpha."""
     if step.alpha_deg is not None:

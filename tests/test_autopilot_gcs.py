@@ -244,8 +244,8 @@ def test_available_modes(h):
     assert one_ack(acks, mav.MAV_CMD_REQUEST_MESSAGE) == Result.ACCEPTED
     modes = h.take(A, "AVAILABLE_MODES")
     assert [(m.mode_index, m.custom_mode, m.mode_name) for m in modes] == [
-        (1, 1, "ATTITUDE"), (2, 2, "PILOT"), (3, 3, "AUTOPILOT")]
-    assert all(m.number_modes == 3 and m.standard_mode == 0 for m in modes)
+        (1, 1, "ATTITUDE"), (2, 2, "PILOT"), (3, 3, "AUTOPILOT"), (4, 4, "MISSION")]
+    assert all(m.number_modes == 4 and m.standard_mode == 0 for m in modes)
     h.command_long(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AVAILABLE_MODES, 2)
     assert [m.mode_name for m in h.take(A, "AVAILABLE_MODES")] == ["PILOT"]
     acks = h.command_long(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AVAILABLE_MODES, 9)
@@ -331,7 +331,7 @@ def test_param_set_unknown_name(h):
 # --- commands -------------------------------------------------------------------------
 def test_set_mode_command_and_legacy_message(h):
     assert h.set_mode(CustomMode.PILOT) == Result.ACCEPTED and h.core.mode == CustomMode.PILOT
-    assert h.set_mode(CustomMode.MISSION) == Result.UNSUPPORTED
+    assert h.set_mode(CustomMode.MISSION) == Result.TEMPORARILY_REJECTED  # no mission
     acks = h.command_long(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 7)
     assert one_ack(acks, mav.MAV_CMD_DO_SET_MODE) == Result.DENIED and h.texts()
     acks = h.command_long(mav.MAV_CMD_DO_SET_MODE, 0, 3)  # no custom-mode flag
@@ -685,9 +685,132 @@ def test_missions_empty(h):
     h.send(mav.MAVLink_mission_request_list_message(1, 1, 0))
     (mc,) = h.take(A, "MISSION_COUNT")
     assert mc.count == 0 and mc.target_system == 255
-    h.send(mav.MAVLink_mission_count_message(1, 1, 3, 0))
+    h.send(mav.MAVLink_mission_request_list_message(1, 1, mav.MAV_MISSION_TYPE_FENCE))
     (ma,) = h.take(A, "MISSION_ACK")
     assert ma.type == mav.MAV_MISSION_UNSUPPORTED
+    h.send(mav.MAVLink_mission_count_message(1, 1, 3, mav.MAV_MISSION_TYPE_RALLY))
+    (ma,) = h.take(A, "MISSION_ACK")
+    assert ma.type == mav.MAV_MISSION_UNSUPPORTED
+
+
+def _wp(seq, lat, lon, alt, radius=0.0, command=mav.MAV_CMD_NAV_WAYPOINT,
+        frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, p1=0.0, p3=0.0, p4=math.nan):
+    return mav.MAVLink_mission_item_int_message(1, 1, seq, frame, command, 0, 1, p1, radius, p3,
+                                                p4, round(lat * 1e7), round(lon * 1e7), alt, 0)
+
+
+def _upload(h, items, addr=A):
+    h.send(mav.MAVLink_mission_count_message(1, 1, len(items), 0), addr)
+    for it in items:
+        (rq,) = h.take(addr, "MISSION_REQUEST_INT")
+        assert rq.seq == it.seq
+        h.send(it, addr)
+    return h.take(addr, "MISSION_ACK")
+
+
+def _mission_items(origin, alt=4500.0):
+    lat, lon = ned_to_geodetic(8000.0, 0.0, origin)
+    lat2, lon2 = ned_to_geodetic(8000.0, 8000.0, origin)
+    return [
+        mav.MAVLink_mission_item_int_message(1, 1, 0, mav.MAV_FRAME_MISSION,
+                                             mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 0, 180.0, -1,
+                                             0, 0, 0, 0.0, 0),
+        _wp(1, lat, lon, alt, 1200.0),
+        _wp(2, lat2, lon2, alt + 100.0, 0.0, frame=mav.MAV_FRAME_GLOBAL_INT),
+    ]
+
+
+def test_mission_upload_download_round_trip(h):
+    items = _mission_items(h.node.gcs.config.origin)
+    (ack,) = _upload(h, items)
+    assert ack.type == mav.MAV_MISSION_ACCEPTED
+    h.send(mav.MAVLink_mission_request_list_message(1, 1, 0))
+    (mc,) = h.take(A, "MISSION_COUNT")
+    assert mc.count == 3
+    for it in items:
+        h.send(mav.MAVLink_mission_request_int_message(1, 1, it.seq, 0))
+        (got,) = h.take(A, "MISSION_ITEM_INT")
+        for f in ("seq", "frame", "command", "autocontinue", "x", "y", "mission_type"):
+            assert getattr(got, f) == getattr(it, f), f
+        for f in ("param1", "param2", "param3", "param4", "z"):
+            a, b = getattr(got, f), getattr(it, f)
+            assert (math.isnan(a) and math.isnan(b)) or a == b, f
+    h.send(mav.MAVLink_mission_request_message(1, 1, 1, 0))  # legacy float item
+    (legacy,) = h.take(A, "MISSION_ITEM")
+    assert legacy.x == pytest.approx(items[1].x * 1e-7, abs=1e-6)
+    h.send(mav.MAVLink_mission_request_int_message(1, 1, 7, 0))
+    (ma,) = h.take(A, "MISSION_ACK")
+    assert ma.type == mav.MAV_MISSION_INVALID_SEQUENCE
+    h.send(mav.MAVLink_mission_clear_all_message(1, 1, 0))
+    (ma,) = h.take(A, "MISSION_ACK")
+    assert ma.type == mav.MAV_MISSION_ACCEPTED
+    h.send(mav.MAVLink_mission_request_list_message(1, 1, 0))
+    assert h.take(A, "MISSION_COUNT")[0].count == 0
+
+
+def test_mission_unsupported_item_refused_and_old_mission_kept(h):
+    items = _mission_items(h.node.gcs.config.origin)
+    assert _upload(h, items)[0].type == mav.MAV_MISSION_ACCEPTED
+    bad = [items[0], _wp(1, 35.0, -117.0, 3000.0, command=mav.MAV_CMD_NAV_TAKEOFF)]
+    h.send(mav.MAVLink_mission_count_message(1, 1, 2, 0))
+    h.take(A, "MISSION_REQUEST_INT")
+    h.send(bad[0])
+    h.take(A, "MISSION_REQUEST_INT")
+    h.send(bad[1])
+    (ma,) = h.take(A, "MISSION_ACK")
+    assert ma.type == mav.MAV_MISSION_UNSUPPORTED
+    assert any("item 1" in t and "NAV_TAKEOFF" in t for t in h.texts())
+    assert len(h.node.gcs.mission.items) == 3  # the old mission stays
+    terrain = _wp(0, 35.0, -117.0, 3000.0, frame=mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)
+    assert _upload(h, [terrain])[0].type == mav.MAV_MISSION_UNSUPPORTED_FRAME
+    low = _wp(0, 35.0, -117.0, 10.0)
+    assert _upload(h, [low])[0].type == mav.MAV_MISSION_INVALID_PARAM7
+
+
+def test_mission_upload_timeouts_retries_and_busy(h):
+    items = _mission_items(h.node.gcs.config.origin)
+    h.send(mav.MAVLink_mission_count_message(1, 1, 3, 0))
+    assert [r.seq for r in h.take(A, "MISSION_REQUEST_INT")] == [0]
+    h.send(mav.MAVLink_mission_count_message(1, 1, 1, 0), B)  # another station: busy
+    assert h.take(B, "MISSION_ACK")[0].type == mav.MAV_MISSION_DENIED
+    h.send(items[0])
+    h.take(A, "MISSION_REQUEST_INT")
+    h.send(items[2])  # out of sequence: item 1 is asked again
+    assert [r.seq for r in h.take(A, "MISSION_REQUEST_INT")] == [1]
+    for _ in range(5):  # silence: re-requested every 1.5 s (wall), 5 times, then abandoned
+        h.wait_wall(1.6)
+        assert [r.seq for r in h.take(A, "MISSION_REQUEST_INT")] == [1]
+    h.wait_wall(1.6)
+    assert h.take(A, "MISSION_ACK")[0].type == mav.MAV_MISSION_OPERATION_CANCELLED
+    assert h.node.gcs.mission.items == ()
+
+
+def test_mission_flown_in_memory(h):
+    """Start by MISSION_START: DO_CHANGE_SPEED and the first waypoint are sequenced, with
+    MISSION_CURRENT / MISSION_ITEM_REACHED on the way."""
+    items = _mission_items(h.node.gcs.config.origin)
+    assert _upload(h, items)[0].type == mav.MAV_MISSION_ACCEPTED
+    h.run(0.5)
+    acks = h.command_long(mav.MAV_CMD_MISSION_START, 0, 0)
+    assert one_ack(acks, mav.MAV_CMD_MISSION_START) == Result.ACCEPTED
+    assert h.core.mode == CustomMode.MISSION
+    h.run(1.0)
+    reached = [m.seq for m in h.take(A, "MISSION_ITEM_REACHED")]
+    assert reached == [0]
+    assert h.core.targets.airspeed_mps == 180.0
+    cur = h.take(A, "MISSION_CURRENT")
+    assert cur and cur[-1].seq == 1 and cur[-1].total == 3 and cur[-1].mission_mode == 1
+    assert cur[-1].mission_state == mav.MISSION_STATE_ACTIVE
+    h.run(45.0)  # 8 km at 175 m/s
+    assert [m.seq for m in h.take(A, "MISSION_ITEM_REACHED")] == [1]
+    nav = h.core.last_nav
+    assert abs(nav.altitude_m - 4500.0) < 120.0 and h.core.targets.altitude_m == 4600.0
+    acks = h.command_long(mav.MAV_CMD_DO_SET_MISSION_CURRENT, 0, 1)  # restart
+    assert one_ack(acks, mav.MAV_CMD_DO_SET_MISSION_CURRENT) == Result.ACCEPTED
+    assert h.node.gcs.runner.current == 0
+    assert h.set_mode(CustomMode.ATTITUDE) == Result.ACCEPTED
+    h.send(mav.MAVLink_mission_set_current_message(1, 1, 2))
+    assert h.take(A, "MISSION_CURRENT")[-1].seq == 2
 
 
 def test_long_statustext_is_chunked(h):

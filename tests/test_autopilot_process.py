@@ -357,4 +357,5 @@ def test_write_mode_map(tmp_path):
     import json
 
     assert json.loads(target.read_text()) == {
-        "2": {"0": "STABILIZE"}, "1": {"1": "ATTITUDE", "2": "PILOT", "3": "AUTOPILOT"}}
+        "2": {"0": "STABILIZE"},
+        "1": {"1": "ATTITUDE", "2": "PILOT", "3": "AUTOPILOT", "4": "MISSION"}}

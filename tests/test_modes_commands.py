@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from autopilot import commands as C
 from autopilot.control.params import PARAM_TABLE, ControlParams
 from autopilot.core import AutopilotCore
-from autopilot.modes import TRANSITIONS, guard
+from autopilot.modes import TRANSITIONS, LateralMode, guard
 from autopilot.protocol import CustomMode
 
 R = C.Result
@@ -137,7 +137,7 @@ def test_before_reset_only_params_are_accepted():
 def test_mode_table(trimmed):
     core = fresh_core(trimmed)
     assert core.mode == CustomMode.ATTITUDE
-    assert C.handle(core, C.SetMode(CustomMode.MISSION)).result == R.UNSUPPORTED
+    assert C.handle(core, C.SetMissionTargets(roll_rad=0.1)).result == R.TEMPORARILY_REJECTED
     assert C.handle(core, C.SetMode(99)).result == R.DENIED
     assert C.handle(core, C.SetMode(2.5)).result == R.DENIED
     res = C.handle(core, C.SetMode(CustomMode.ATTITUDE))
@@ -148,6 +148,24 @@ def test_mode_table(trimmed):
             assert C.handle(core, C.SetMode(int(b))).accepted, (a, b)
             assert core.mode == b
     assert C.handle(core, "not a command").result == R.UNSUPPORTED
+
+
+def test_mission_mode_takes_only_guidance_targets(trimmed):
+    core = fresh_core(trimmed, CustomMode.AUTOPILOT)
+    assert C.handle(core, C.SetMode(CustomMode.MISSION)).accepted
+    assert core.targets.lateral == LateralMode.ROLL_HOLD
+    assert C.handle(core, C.SetAltitude(5000.0)).result == R.TEMPORARILY_REJECTED
+    assert C.handle(core, C.SetHeading(90.0)).result == R.TEMPORARILY_REJECTED
+    assert C.handle(core, C.SetAttitudeTarget(roll_deg=10.0)).result == R.TEMPORARILY_REJECTED
+    res = C.handle(core, C.SetMissionTargets(roll_rad=2.0, altitude_m=3200.0,
+                                             climb_rate_mps=10.0, airspeed_mps=190.0))
+    assert res.accepted
+    t = core.targets
+    assert t.roll_rad == pytest.approx(core.params.mission_bank_max_rad)  # limited
+    assert (t.altitude_m, t.climb_rate_mps, t.airspeed_mps) == (3200.0, 10.0, 190.0)
+    assert C.handle(core, C.SetMissionTargets(altitude_m=1e6)).result == R.DENIED
+    assert C.handle(core, C.SetMissionTargets(airspeed_mps=math.nan)).result == R.DENIED
+    assert C.handle(core, C.SetAirspeed(200.0)).accepted
 
 
 def test_targets_in_the_wrong_mode_are_temporarily_rejected(trimmed):

@@ -72,6 +72,7 @@ from autopilot.control.params import (
     P_KV,
     P_MBIAS_GAIN,
     P_MBIAS_TAU,
+    P_MIS_BANK,
     P_NSUB,
     P_NZ_MAX,
     P_NZ_MIN,
@@ -105,6 +106,7 @@ from autopilot.onboard_model import (
 MODE_ATTITUDE = 1
 MODE_PILOT = 2
 MODE_AUTOPILOT = 3
+MODE_MISSION = 4  # AUTOPILOT's longitudinal laws, roll reference from the guidance
 
 # Lateral sub-modes of AUTOPILOT.
 LAT_ROLL = 0
@@ -410,7 +412,8 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
             phi_cmd = heading_to_bank(nav[N_PSI], tgt[T_HDG], v, P[P_KPSI], P[P_BANK_MAX], g)
             out[O_HDG_REF] = tgt[T_HDG]
         else:
-            phi_cmd = min(max(tgt[T_PHI], -P[P_BANK_MAX]), P[P_BANK_MAX])
+            lim = P[P_MIS_BANK] if mode == MODE_MISSION else P[P_BANK_MAX]
+            phi_cmd = min(max(tgt[T_PHI], -lim), lim)
     out[O_ALPHA_CMD] = alpha_cmd
 
     # 4. hedge H G1 g2 (u_cmd(k-1) - u_meas(k)) and the x1 prefilters

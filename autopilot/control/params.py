@@ -166,6 +166,23 @@ class ControlParams:
     throttle_max: float = 1.0
     """Highest throttle lever command [0..1]."""
 
+    # --- MISSION mode guidance (autopilot.guidance) -----------------------------------
+    mission_acceptance_radius_m: float = 1500.0
+    """Acceptance radius of a NAV_WAYPOINT whose param2 is 0 [m]."""
+    mission_bank_max_rad: float = 60.0 * _D
+    """Largest |bank| the MISSION guidance commands (2 g in a level turn) [rad]."""
+    mission_xtrack_gain: float = 1.0 / 1500.0
+    """Cross-track gain k of the straight-line vector field (Beard & McLain 2012, Eq. 10.8):
+    the desired course departs from the track by chi_inf * (2/pi) * atan(k e) [1/m]."""
+    mission_approach_rad: float = 60.0 * _D
+    """chi_inf: course offset toward the track far from it (< 90 deg) [rad]."""
+    mission_course_gain: float = 0.4
+    """Course error -> turn rate gain, chi_dot = k (chi_d - chi) [1/s]."""
+    mission_climb_rate_mps: float = 20.0
+    """Climb/descent rate toward a mission item's altitude (<= climb_rate_max_mps) [m/s]."""
+    mission_loiter_radius_m: float = 3000.0
+    """Orbit radius of NAV_LOITER_UNLIM with param3 = 0 and after RTL [m]."""
+
     def validate(self) -> ControlParams:
         """Raise ``ValueError`` naming the first invalid field; return ``self`` if valid."""
         for f in fields(self):
@@ -226,6 +243,17 @@ class ControlParams:
             raise ValueError("throttle_min: the throttle range must lie in [0, 1]")
         if self.altitude_min_m < 0.0:
             raise ValueError("altitude_min_m: must be >= 0")
+        for name in ("mission_acceptance_radius_m", "mission_bank_max_rad",
+                     "mission_xtrack_gain", "mission_approach_rad", "mission_course_gain",
+                     "mission_climb_rate_mps", "mission_loiter_radius_m"):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if self.mission_bank_max_rad > self.roll_max_rad:
+            raise ValueError("mission_bank_max_rad: must be <= roll_max_rad")
+        if self.mission_approach_rad >= 90.0 * _D:
+            raise ValueError("mission_approach_rad: must be below 90 deg")
+        if self.mission_climb_rate_mps > self.climb_rate_max_mps:
+            raise ValueError("mission_climb_rate_mps: must not exceed climb_rate_max_mps")
         if self.airspeed_min_mps < 30.0:
             raise ValueError("airspeed_min_mps: must be >= 30 m/s")
         return self
@@ -290,6 +318,7 @@ P_V_MIN = _P_INDEX["airspeed_min_mps"]
 P_V_MAX = _P_INDEX["airspeed_max_mps"]
 P_THR_MIN = _P_INDEX["throttle_min"]
 P_THR_MAX = _P_INDEX["throttle_max"]
+P_MIS_BANK = _P_INDEX["mission_bank_max_rad"]
 
 
 @dataclass(frozen=True)
@@ -376,5 +405,12 @@ PARAM_TABLE: Mapping[str, ParamSpec] = MappingProxyType({
     "LIM_SPD_MAX": _p("airspeed_max_mps", 100.0, 600.0, "m/s"),
     "LIM_THR_MIN": _p("throttle_min", 0.0, 0.99, "-"),
     "LIM_THR_MAX": _p("throttle_max", 0.01, 1.0, "-"),
+    "MIS_ACC_RAD": _p("mission_acceptance_radius_m", 10.0, 50000.0, "m"),
+    "MIS_BANK": _p("mission_bank_max_rad", 5.0 * _D, 80.0 * _D, "rad"),
+    "MIS_XTRK_K": _p("mission_xtrack_gain", 1e-5, 0.1, "1/m"),
+    "MIS_XTRK_ANG": _p("mission_approach_rad", 5.0 * _D, 85.0 * _D, "rad"),
+    "MIS_CRS_K": _p("mission_course_gain", 0.01, 5.0, "1/s"),
+    "MIS_CLIMB": _p("mission_climb_rate_mps", 0.1, 150.0, "m/s"),
+    "MIS_LOIT_RAD": _p("mission_loiter_radius_m", 100.0, 50000.0, "m"),
 })
 """MAVLink parameter names -> ControlParams fields with the accepted range (field units)."""

@@ -47,6 +47,8 @@ MAV_CMD_REQUEST_MESSAGE (512)             p1 msg id (AVAILABLE_MODES: p2 mode in
 MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES    AUTOPILOT_VERSION (legacy)
 MAV_CMD_COMPONENT_ARM_DISARM (400)        arm: ACCEPTED while flying (always armed);
                                           disarm: DENIED (a jet in flight)
+MAV_CMD_MISSION_START (300)               p1 first item (NaN/0: current); MISSION mode
+MAV_CMD_DO_SET_MISSION_CURRENT (224)      p1 item, p2 = 1 restart from 0
 anything else                             UNSUPPORTED
 ========================================= ===============================================
 
@@ -77,10 +79,19 @@ when refused, PARAM_ERROR (VALUE_OUT_OF_RANGE / DOES_NOT_EXIST: MAVSDK then fail
 instead of retrying) + PARAM_VALUE with the old value to the requester + a STATUSTEXT reason.
 An integer ``param_type`` in PARAM_SET is decoded bytewise (the advertised encoding).
 
-Missions (MISSION_INT is a capability because MAVSDK and QGroundControl require it): the
-vehicle holds no mission; MISSION_REQUEST_LIST -> MISSION_COUNT 0, an upload -> MISSION_ACK
-UNSUPPORTED, MISSION_CLEAR_ALL -> ACCEPTED. REQUEST_DATA_STREAM is ignored (use
-SET_MESSAGE_INTERVAL).
+Missions: the protocol (upload, download, clear, INT and legacy item messages, timeouts and
+retries, fence/rally refused) is :class:`autopilot.mavlink.mission.MissionServer`; a
+committed mission is flown in MISSION mode (custom mode 4) by
+:class:`autopilot.guidance.MissionRunner`, whose references reach the core every frame as
+``SetMissionTargets`` through the command handler. MISSION is entered by DO_SET_MODE /
+SET_MODE (only with a mission loaded) or MAV_CMD_MISSION_START (300; p1 first item, default
+the current one; p2 ignored: the mission runs to its end). MISSION_SET_CURRENT and
+MAV_CMD_DO_SET_MISSION_CURRENT (224, p1 seq; p2 = 1 restarts at 0) move the current item.
+MISSION_CURRENT (seq, total, mission_state, mission_mode) is a stream (1 Hz of simulation
+time) and is also sent to everyone when the current item changes; MISSION_ITEM_REACHED goes
+to everyone as each item is sequenced. A new upload while in MISSION restarts the mission at
+item 0 from where the aircraft is; clearing it in MISSION switches to AUTOPILOT (hold).
+REQUEST_DATA_STREAM is ignored (use SET_MESSAGE_INTERVAL).
 
 Robustness: bad CRC, truncated frames, garbage and unknown message ids are dropped and
 counted (``stats``, SYS_STATUS errors_comm / drop_rate_comm / errors_count2); valid messages
@@ -101,12 +112,13 @@ from pymavlink.dialects.v20 import all as mav
 from pymavlink.dialects.v20 import ardupilotmega as _apm
 
 from autopilot import commands as cmds
-from autopilot import protocol, telemetry
+from autopilot import guidance, protocol, telemetry
 from autopilot.commands import CommandResult, Result
 from autopilot.control.params import PARAM_TABLE
 from autopilot.core import ActuatorCommand, AutopilotCore, Diagnostics
 from autopilot.mavlink import fastpath as fp
 from autopilot.mavlink import identity
+from autopilot.mavlink import mission as msn
 from autopilot.mavlink.codec import quat_to_euler
 from autopilot.modes import ACTIVE_MODES
 from autopilot.nav import NavState
@@ -139,6 +151,7 @@ STREAMS: Mapping[str, int] = MappingProxyType({
     "EXTENDED_SYS_STATE": mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
     "CURRENT_MODE": mav.MAVLINK_MSG_ID_CURRENT_MODE,
     "AVAILABLE_MODES_MONITOR": mav.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR,
+    "MISSION_CURRENT": mav.MAVLINK_MSG_ID_MISSION_CURRENT,
 })
 """Messages that can be streamed (name -> MAVLink id)."""
 _STREAM_BY_ID = {v: k for k, v in STREAMS.items()}
@@ -159,6 +172,7 @@ DEFAULT_RATES_HZ: Mapping[str, float] = MappingProxyType({
     "CURRENT_MODE": 0.5,
     "HOME_POSITION": 0.2,
     "AVAILABLE_MODES_MONITOR": 0.2,
+    "MISSION_CURRENT": 1.0,
 })
 """Default stream rates [Hz of simulation time]."""
 
@@ -210,6 +224,8 @@ class GcsConfig:
     it new ones are dropped and counted."""
     instance: int = 0
     """``--instance``: only changes AUTOPILOT_VERSION.uid."""
+    mission: msn.MissionConfig = field(default_factory=msn.MissionConfig)
+    """Mission-protocol timeouts and retries."""
     sysid: int = protocol.AUTOPILOT_SYSID
     """Our MAVLink system id."""
     compid: int = protocol.AUTOPILOT_COMPID
@@ -372,6 +388,12 @@ class GcsEndpoint:
         self._failsafe_pending = False
         self._failsafe_reported = False
         self._text_id = 0
+        self.mission = msn.MissionServer(lambda it: msn.check_item(it, self.core.params),
+                                         self.config.mission)
+        """The mission store and transfer protocol."""
+        self.runner = guidance.MissionRunner()
+        """The mission being flown (guidance and sequencing)."""
+        self._mission_current_sent: tuple[int, int] | None = None
         for addr in self.config.targets:
             self._peers[addr] = self._new_peer(addr, configured=True)
         self._handlers: dict[str, Callable[[_Peer, Any, int, int], None]] = {
@@ -388,6 +410,12 @@ class GcsEndpoint:
             "MISSION_REQUEST_LIST": self._on_mission_request_list,
             "MISSION_COUNT": self._on_mission_count,
             "MISSION_CLEAR_ALL": self._on_mission_clear_all,
+            "MISSION_ITEM_INT": self._on_mission_item,
+            "MISSION_ITEM": self._on_mission_item,
+            "MISSION_REQUEST_INT": self._on_mission_request,
+            "MISSION_REQUEST": self._on_mission_request,
+            "MISSION_SET_CURRENT": self._on_mission_set_current,
+            "MISSION_ACK": self._on_mission_ack,
         }
         self._commands: dict[int, Callable[[_Peer, _Cmd], tuple[Result, str, list[Any]]]] = {
             mav.MAV_CMD_DO_SET_MODE: self._cmd_do_set_mode,
@@ -403,6 +431,8 @@ class GcsEndpoint:
             mav.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
             mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_request_capabilities,
             mav.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
+            mav.MAV_CMD_MISSION_START: self._cmd_mission_start,
+            mav.MAV_CMD_DO_SET_MISSION_CURRENT: self._cmd_set_mission_current,
         }
 
     # === inputs ==========================================================================
@@ -504,6 +534,7 @@ class GcsEndpoint:
                                       self.core.params, self._home, self.config.origin)
             self._cache.clear()
             self._manual_failsafe(nav)
+            self._fly_mission(nav)
             for peer in self._peers.values():
                 self._stream(peer, t)
         except Exception:  # noqa: BLE001
@@ -520,6 +551,8 @@ class GcsEndpoint:
                 self._broadcast(self._heartbeat())
                 if not self._flying or self._plant_lost:
                     self._broadcast(self._sys_status())
+            self.mission.tick(wall_time_s)
+            self._drain_mission()
             timeout = self.config.peer_timeout_s
             stale = [a for a, p in self._peers.items()
                      if not p.configured and wall_time_s - p.last_heard_wall > timeout]
@@ -640,6 +673,8 @@ class GcsEndpoint:
             out = [identity.current_mode(self.core.mode, self._intended_mode)]
         elif name == "AVAILABLE_MODES_MONITOR":
             out = [identity.available_modes_monitor()]
+        elif name == "MISSION_CURRENT":
+            out = [self._mission_current()]
         elif s is None:
             out = []
         elif name == "NAMED_VALUE_FLOAT":
@@ -666,6 +701,8 @@ class GcsEndpoint:
         mode = self.core.mode
         if mode != self._last_mode:
             old, self._last_mode = self._last_mode, mode
+            if mode == CustomMode.MISSION:
+                self.runner.start()
             self._statustext(f"mode {old.name} -> {mode.name} ({why})", _SEV_NOTICE)
             self._broadcast(self._heartbeat())
             self._broadcast(identity.current_mode(mode, self._intended_mode))
@@ -772,6 +809,8 @@ class GcsEndpoint:
             raise _Deny("only custom modes: set MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in param1 "
                         "and the mode (1 ATTITUDE, 2 PILOT, 3 AUTOPILOT) in param2")
         mode = _integer("custom mode (param2)", c.p[1])
+        if mode == CustomMode.MISSION and mode != self.core.mode and not self.mission.items:
+            return Result.TEMPORARILY_REJECTED, "MISSION: no mission loaded", []
         return self._result(cmds.SetMode(mode), "DO_SET_MODE")
 
     def _cmd_do_change_speed(self, peer: _Peer, c: _Cmd) -> tuple[Result, str, list[Any]]:
@@ -894,7 +933,7 @@ class GcsEndpoint:
         if name is None:
             raise _Deny(f"message {msgid} cannot be requested from this autopilot")
         msgs = self._messages(name) if self._snapshot is not None or name in (
-            "SYS_STATUS", "CURRENT_MODE", "AVAILABLE_MODES_MONITOR") else []
+            "SYS_STATUS", "CURRENT_MODE", "AVAILABLE_MODES_MONITOR", "MISSION_CURRENT") else []
         if not msgs:
             return Result.TEMPORARILY_REJECTED, "no plant frame yet", []
         return Result.ACCEPTED, "", list(msgs)
@@ -1054,27 +1093,156 @@ class GcsEndpoint:
         if not res.accepted:
             self._reject_stream(peer, key, res.reason)
 
-    # --- missions: none held ---------------------------------------------------------
+    # --- missions ----------------------------------------------------------------------
+    def _drain_mission(self) -> None:
+        out = self.mission.take()
+        for key, msg in out.sends:
+            peer = self._peers.get(key)
+            if peer is not None:
+                self._send(peer, msg)
+        for key, text, sev in out.texts:
+            self._statustext(text, sev, None if key is None else self._peers.get(key))
+        if out.uploaded:
+            self._load_mission()
+
+    def _load_mission(self) -> None:
+        plan = msn.to_plan(self.mission.items, self.config.origin, self._trim_airspeed)
+        self.runner.load(plan)
+        if self.core.mode == CustomMode.MISSION:
+            if plan:
+                self.runner.start()
+                self._statustext(f"new mission of {len(plan)} items: flying it from item 0",
+                                 _SEV_NOTICE)
+            else:
+                self._apply(cmds.SetMode(int(CustomMode.AUTOPILOT)), "mission cleared",
+                            user=False)
+        self._mission_current_changed()
+
+    def _mission_current(self) -> Any:
+        n = len(self.mission.items)
+        r = self.runner
+        in_mission = self.core.mode == CustomMode.MISSION
+        if n == 0:
+            state = mav.MISSION_STATE_NO_MISSION
+        elif r.complete:
+            state = mav.MISSION_STATE_COMPLETE
+        elif in_mission:
+            state = mav.MISSION_STATE_ACTIVE
+        elif r.current > 0:
+            state = mav.MISSION_STATE_PAUSED
+        else:
+            state = mav.MISSION_STATE_NOT_STARTED
+        return mav.MAVLink_mission_current_message(
+            seq=min(r.current, max(n - 1, 0)) if not r.complete else n, total=n if n else 65535,
+            mission_state=state, mission_mode=1 if in_mission else 0)
+
+    def _mission_current_changed(self) -> None:
+        key = (self.runner.current, int(self.core.mode == CustomMode.MISSION))
+        if key != self._mission_current_sent:
+            self._mission_current_sent = key
+            self._cache.pop("MISSION_CURRENT", None)
+            self._broadcast(self._mission_current())
+
+    def _fly_mission(self, nav: NavState) -> None:
+        if self.core.mode != CustomMode.MISSION or self._home is None:
+            self._mission_current_changed()
+            return
+        out = self.runner.step(nav, (self._home.north_m, self._home.east_m), self.core.params)
+        for seq in out.reached:
+            self._broadcast(mav.MAVLink_mission_item_reached_message(seq))
+            self._statustext(f"mission item {seq} reached", _SEV_INFO)
+        for note in out.notes:
+            self._statustext(note, _SEV_WARNING)
+        res = self._apply(cmds.SetMissionTargets(out.roll_rad, out.altitude_m,
+                                                 out.climb_rate_mps, out.airspeed_mps),
+                          "mission", user=False)
+        if not res.accepted:
+            self._statustext(f"mission: {res.reason}", _SEV_WARNING)
+        if out.complete and out.reached:
+            self._statustext("mission complete: holding the last track and altitude",
+                             _SEV_NOTICE)
+        self._mission_current_changed()
+
     def _on_mission_request_list(self, peer: _Peer, m: Any, sysid: int, compid: int) -> None:
         if not self._for_us(m.target_system, m.target_component):
             self.ignored += 1
             return
-        self._send(peer, mav.MAVLink_mission_count_message(sysid, compid, 0, m.mission_type))
+        self.mission.on_request_list(peer.addr, m, sysid, compid)
+        self._drain_mission()
 
     def _on_mission_count(self, peer: _Peer, m: Any, sysid: int, compid: int) -> None:
         if not self._for_us(m.target_system, m.target_component):
             self.ignored += 1
             return
-        self._send(peer, mav.MAVLink_mission_ack_message(
-            sysid, compid, mav.MAV_MISSION_UNSUPPORTED, m.mission_type))
-        self._statustext("missions are not supported yet", _SEV_WARNING, peer)
+        self.mission.on_count(peer.addr, m, sysid, compid, peer.last_heard_wall)
+        self._drain_mission()
+
+    def _on_mission_item(self, peer: _Peer, m: Any, sysid: int, compid: int) -> None:
+        if not self._for_us(m.target_system, m.target_component):
+            self.ignored += 1
+            return
+        self.mission.on_item(peer.addr, m, sysid, compid, peer.last_heard_wall)
+        self._drain_mission()
+
+    def _on_mission_request(self, peer: _Peer, m: Any, sysid: int, compid: int) -> None:
+        if not self._for_us(m.target_system, m.target_component):
+            self.ignored += 1
+            return
+        self.mission.on_request(peer.addr, m, sysid, compid)
+        self._drain_mission()
 
     def _on_mission_clear_all(self, peer: _Peer, m: Any, sysid: int, compid: int) -> None:
         if not self._for_us(m.target_system, m.target_component):
             self.ignored += 1
             return
-        self._send(peer, mav.MAVLink_mission_ack_message(
-            sysid, compid, mav.MAV_MISSION_ACCEPTED, m.mission_type))
+        self.mission.on_clear(peer.addr, m, sysid, compid)
+        self._drain_mission()
+
+    def _on_mission_ack(self, peer: _Peer, m: Any, sysid: int, compid: int) -> None:
+        pass  # the end of a download: nothing to do (the download is stateless)
+
+    def _set_current(self, seq: int, restart: bool = False) -> str | None:
+        n = len(self.mission.items)
+        if restart:
+            seq = 0
+        if not 0 <= seq < n:
+            return f"mission item {seq} does not exist (0..{n - 1})" if n else \
+                "no mission loaded"
+        self.runner.set_current(seq)
+        self._mission_current_changed()
+        return None
+
+    def _on_mission_set_current(self, peer: _Peer, m: Any, sysid: int, compid: int) -> None:
+        if not self._for_us(m.target_system, m.target_component):
+            self.ignored += 1
+            return
+        why = self._set_current(int(m.seq))
+        if why is not None:
+            self._statustext(f"MISSION_SET_CURRENT: {why}", _SEV_WARNING, peer)
+        self._send(peer, self._mission_current())
+
+    def _cmd_set_mission_current(self, peer: _Peer, c: _Cmd) -> tuple[Result, str, list[Any]]:
+        seq = _integer("item (param1)", _optional(c.p[0], -1.0), -1, 65535)
+        restart = _optional(c.p[1], 0.0) == 1.0
+        if seq == -1 and not restart:
+            return Result.ACCEPTED, "", []  # -1: keep the current item
+        why = self._set_current(max(seq, 0), restart)
+        if why is not None:
+            raise _Deny(why)
+        return Result.ACCEPTED, "", []
+
+    def _cmd_mission_start(self, peer: _Peer, c: _Cmd) -> tuple[Result, str, list[Any]]:
+        if not self.mission.items:
+            return Result.TEMPORARILY_REJECTED, "no mission loaded", []
+        first = _integer("first item (param1)", _optional(c.p[0], 0.0), 0, 65535)
+        if first != 0 or self.runner.complete:
+            why = self._set_current(first if first != 0 else 0)
+            if why is not None:
+                raise _Deny(why)
+        if self.core.mode == CustomMode.MISSION:
+            self.runner.start()
+            return Result.ACCEPTED, "", []
+        return self._result(cmds.SetMode(int(CustomMode.MISSION)), "MISSION_START")
 
 
 def _param_id(raw: Any) -> str:

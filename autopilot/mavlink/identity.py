@@ -11,7 +11,8 @@ Identity:
   MAV_AUTOPILOT_GENERIC;
 - base_mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, plus MAV_MODE_FLAG_SAFETY_ARMED once plant
   frames flow (the jet is flying: there is no ground phase to arm in);
-- custom_mode = :class:`autopilot.protocol.CustomMode` (ATTITUDE 1, PILOT 2, AUTOPILOT 3);
+- custom_mode = :class:`autopilot.protocol.CustomMode` (ATTITUDE 1, PILOT 2, AUTOPILOT 3,
+  MISSION 4);
 - system_status STANDBY before the first plant frame, ACTIVE while flying, CRITICAL while
   the plant link is lost;
 - AUTOPILOT_VERSION.capabilities = MAVLINK2 | MISSION_INT | COMMAND_INT | PARAM_ENCODE_BYTEWISE

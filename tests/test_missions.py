@@ -1,0 +1,104 @@
+"""Missions end to end: ``f16-sitl serve`` + ``f16-autopilot`` as real processes, the mission
+uploaded with ``gcs_tools.mission_client`` (download compared, an unsupported item refused),
+started by MAV_CMD_MISSION_START and flown; a pymavlink station watches MISSION_ITEM_REACHED
+and GLOBAL_POSITION_INT on simulation time.
+
+``missions/triangle-12km.plan``: DO_CHANGE_SPEED 200 m/s, then three 12 km legs (north, then
+two 120 deg turns) at 3000 m, acceptance radius 2500 m (at 200 m/s and the 60 deg mission
+bank limit the turn radius is 2.35 km, so a fly-by of a 120 deg corner cannot pass closer).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import signal
+import socket
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import all as mav
+from test_autopilot_process import Station, start_autopilot, start_plant
+
+from autopilot.guidance import geodetic_to_ned
+from autopilot.telemetry import GeoOrigin
+from gcs_tools import mission_client as mc
+from gcs_tools.client import GcsClient
+
+PLAN = Path(__file__).resolve().parents[1] / "missions" / "triangle-12km.plan"
+
+
+@pytest.fixture
+def flight():
+    procs = []
+    station = Station()
+    plant, plant_port = start_plant("10", altitude_m=3000.0, airspeed_mps=200.0)
+    procs.append(plant)
+    ap, ap_port = start_autopilot("--sim", f"127.0.0.1:{plant_port}", "--gcs",
+                                  f"127.0.0.1:{station.port}")
+    procs.append(ap)
+    station.wait("HEARTBEAT", lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    yield station, ap, ap_port
+    for p in reversed(procs):
+        p.stop(signal.SIGTERM)
+    station.close()
+
+
+def _same(a: mc.Item, b: mc.Item) -> bool:
+    for f in ("command", "frame", "autocontinue", "param1", "param2", "param3", "param4", "z"):
+        x, y = getattr(a, f), getattr(b, f)
+        if not (x == y or (math.isnan(x) and math.isnan(y))):
+            return False
+    return abs(a.x - b.x) < 1e-7 and abs(a.y - b.y) < 1e-7
+
+
+def test_triangle_mission_flown(flight):
+    station, ap, ap_port = flight
+    station.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)  # 10x telemetry
+    items = mc.load(PLAN)
+    bad = [items[0], mc.Item(mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                             x=35.0, y=-117.9, z=3000.0)]
+
+    async def setup() -> list[mc.Item]:
+        async with GcsClient.connect(f"udpout:127.0.0.1:{ap_port}") as c:
+            with pytest.raises(mc.MissionRefused) as e:
+                await mc.upload(c, bad)
+            assert e.value.result == mav.MAV_MISSION_UNSUPPORTED
+            assert "item 1" in str(e.value) and "NAV_TAKEOFF" in str(e.value)
+            await mc.upload(c, items)
+            got = await mc.download(c)
+            await c.command_long(mav.MAV_CMD_MISSION_START, 0, 0)
+            return got
+
+    got = asyncio.run(setup())
+    assert len(got) == len(items) and all(_same(a, b) for a, b in zip(got, items, strict=True))
+    origin = GeoOrigin()
+    wps = {i: (geodetic_to_ned(it.x, it.y, origin), it.z, it.param2)
+           for i, it in enumerate(items) if it.command == mav.MAV_CMD_NAV_WAYPOINT}
+    best = {i: (math.inf, math.nan) for i in wps}
+    reached: list[int] = []
+    t_reached: dict[int, float] = {}
+    t = 0.0
+    for m in station.messages(90.0):
+        kind = m.get_type()
+        if kind == "GLOBAL_POSITION_INT":
+            t = m.time_boot_ms * 1e-3
+            n, e = geodetic_to_ned(m.lat * 1e-7, m.lon * 1e-7, origin)
+            for i, ((wn, we), _z, _r) in wps.items():
+                d = math.hypot(wn - n, we - e)
+                if d < best[i][0]:
+                    best[i] = (d, m.alt * 1e-3)
+        elif kind == "MISSION_ITEM_REACHED" and m.seq not in reached:
+            reached.append(m.seq)
+            t_reached[m.seq] = t
+        if len(reached) == len(items) and t > t_reached[len(items) - 1] + 5.0:
+            break
+    report = {i: (round(best[i][0]), round(best[i][1] - wps[i][1], 1), t_reached.get(i))
+              for i in wps}
+    print("waypoint: (miss distance m, altitude error m, sim time s)", report)
+    assert reached == list(range(len(items))), (reached, report)
+    for i, ((_wn, _we), z, radius) in wps.items():
+        miss, alt = best[i]
+        assert miss <= radius, (i, report)
+        assert abs(alt - z) <= 50.0, (i, report)
+    assert ap.p.poll() is None
