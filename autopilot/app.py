@@ -11,12 +11,6 @@ With ``AppConfig.log_csv`` it also writes the node's step records (:data:`LOG_CO
 row per flown frame, floats in ``repr`` form so they read back exactly); the launcher
 (``gcs_tools.launcher``) merges that log with the plant's into the offline loop's CSV.
 ICMP "port unreachable" (a ground station not running yet) is ignored.
-
-The sockets are plain non-blocking UDP sockets watched with ``loop.add_reader`` (drained on
-each wake-up) rather than asyncio datagram transports, and ``new_event_loop`` gives a
-``select()`` selector loop: in lockstep every microsecond of the exchange is a step of the
-simulation, and this pair saves ~15 us per exchange over ``create_datagram_endpoint`` on
-epoll (measured by the plant's adapter, ``sitl/app.py``, which uses the same design).
 """
 
 from __future__ import annotations
@@ -26,9 +20,7 @@ import contextlib
 import dataclasses
 import enum
 import json
-import selectors
 import signal
-import socket
 import sys
 import time
 from collections.abc import Callable
@@ -113,48 +105,15 @@ def format_addr(addr: Any) -> str:
     return f"{addr[0]}:{addr[1]}" if isinstance(addr, tuple) and len(addr) >= 2 else str(addr)
 
 
-def new_event_loop() -> asyncio.AbstractEventLoop:
-    """The loop ``serve`` runs on: ``select()`` for microsecond timer resolution."""
-    return asyncio.SelectorEventLoop(selectors.SelectSelector())
-
-
-class _UdpSocket:
-    """A bound non-blocking UDP socket whose datagrams go to ``on_datagram`` as they come."""
-
-    def __init__(self, loop: asyncio.AbstractEventLoop, local_addr: tuple[str, int],
-                 on_datagram: Callable[[bytes, Any], None]) -> None:
-        family = socket.getaddrinfo(local_addr[0], local_addr[1], type=socket.SOCK_DGRAM)[0][0]
-        self._sock = socket.socket(family, socket.SOCK_DGRAM)
-        try:
-            self._sock.setblocking(False)
-            self._sock.bind(local_addr)
-        except OSError:
-            self._sock.close()
-            raise
-        self._loop = loop
+class _Protocol(asyncio.DatagramProtocol):
+    def __init__(self, on_datagram: Callable[[bytes, Any], None]) -> None:
         self._on_datagram = on_datagram
-        loop.add_reader(self._sock.fileno(), self._readable)
 
-    def _readable(self) -> None:
-        while True:
-            try:
-                data, addr = self._sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:  # ICMP unreachable and the like: nothing to read this time
-                return
-            self._on_datagram(data, addr)
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self._on_datagram(data, addr)
 
-    def sendto(self, data: bytes, addr: Any) -> None:
-        self._sock.sendto(data, addr)
-
-    def get_extra_info(self, name: str) -> Any:
-        return self._sock.getsockname() if name == "sockname" else None
-
-    def close(self) -> None:
-        with contextlib.suppress(ValueError, OSError):
-            self._loop.remove_reader(self._sock.fileno())
-        self._sock.close()
+    def error_received(self, exc: Exception) -> None:  # ICMP unreachable and the like
+        pass
 
 
 async def serve(config: AppConfig, stop: asyncio.Event | None = None,
@@ -168,7 +127,7 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
     stop = stop if stop is not None else asyncio.Event()
     node = node if node is not None else AutopilotNode(config.node)
     say = log if log is not None else (lambda s: print(s, file=sys.stderr, flush=True))
-    transports: dict[str, _UdpSocket] = {}
+    transports: dict[str, asyncio.DatagramTransport] = {}
     errors = {"n": 0}
     step_log = StepLog(config.log_csv) if config.log_csv is not None else None
 
@@ -202,14 +161,16 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
 
     try:
         try:
-            sim_t = _UdpSocket(loop, (config.sim_bind_host, 0), on_plant)
+            sim_t, _ = await loop.create_datagram_endpoint(
+                lambda: _Protocol(on_plant), local_addr=(config.sim_bind_host, 0))
         except OSError as e:
             raise BindError(f"cannot bind the plant socket on {config.sim_bind_host}: "
                             f"{e.strerror or e}") from None
         transports["sim"] = sim_t
         listen = config.gcs_listen or (config.gcs_bind_host, 0)
         try:
-            gcs_t = _UdpSocket(loop, listen, on_gcs)
+            gcs_t, _ = await loop.create_datagram_endpoint(lambda: _Protocol(on_gcs),
+                                                           local_addr=listen)
         except OSError as e:
             raise BindError(f"cannot bind the ground-station port {format_addr(listen)}: "
                             f"{e.strerror or e}") from None
@@ -239,7 +200,7 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
             step_log.close()
 
 
-def _sendto(transport: _UdpSocket, data: bytes, addr: Any) -> None:
+def _sendto(transport: asyncio.DatagramTransport, data: bytes, addr: Any) -> None:
     if not (isinstance(addr, tuple) and len(addr) >= 2):
         return
     with contextlib.suppress(OSError, ValueError, TypeError):

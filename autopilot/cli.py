@@ -189,10 +189,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:  # not the main thread: leave signals alone
         previous = None
     try:
-        from autopilot.app import BindError, new_event_loop, serve
+        from autopilot.app import BindError, serve
 
-        with asyncio.Runner(loop_factory=new_event_loop) as runner:
-            return runner.run(serve(config))
+        return asyncio.run(serve(config))
     except BindError as e:
         print(f"f16-autopilot: error: {e}", file=sys.stderr)
         return 3
