@@ -252,7 +252,8 @@ def _add_record(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None, help=".rrd file written as it flies")
     p.add_argument("--tlog", type=Path, default=None, help="MAVLink .tlog beside the .rrd")
     p.add_argument("--serve", action="store_true", help="serve gRPC for remote viewers")
-    p.add_argument("--spawn", action="store_true", help="spawn a local Rerun viewer")
+    p.add_argument("--live", "--spawn", dest="spawn", action="store_true",
+                   help="also show it live: spawn a local Rerun viewer")
     p.add_argument("--grpc-port", type=int, default=9876, help="gRPC port with --serve")
     p.add_argument("--web-port", type=int, default=None, help="web viewer port with --serve")
     p.add_argument("--duration-s", type=float, default=None,
