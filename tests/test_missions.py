@@ -102,3 +102,32 @@ def test_triangle_mission_flown(flight):
         assert miss <= radius, (i, report)
         assert abs(alt - z) <= 50.0, (i, report)
     assert ap.p.poll() is None
+
+
+def test_mission_cli_upload_download_clear(flight, tmp_path):
+    """``f16-gcs mission upload | download --out | clear`` against the live vehicle."""
+    import subprocess
+    import sys
+
+    _station, _ap, ap_port = flight
+    ep = f"udpout:127.0.0.1:{ap_port}"
+
+    def gcs(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "gcs_tools.cli", *args], text=True,
+                              capture_output=True, timeout=60)
+
+    up = gcs("mission", "upload", str(PLAN), "--connect", ep)
+    assert up.returncode == 0, up.stderr
+    out = tmp_path / "down.plan"
+    down = gcs("mission", "download", "--out", str(out), "--connect", ep)
+    assert down.returncode == 0, down.stderr
+    sent, got = mc.load(PLAN), mc.load(out)
+    assert len(sent) == len(got) and all(_same(a, b) for a, b in zip(sent, got, strict=True))
+    clear = gcs("mission", "clear", "--connect", ep)
+    assert clear.returncode == 0, clear.stderr
+    empty = tmp_path / "empty.waypoints"
+    again = gcs("mission", "download", "--out", str(empty), "--connect", ep)
+    assert again.returncode == 0, again.stderr
+    assert mc.load(empty) == []
+    missing = gcs("mission", "upload", str(tmp_path / "nope.plan"), "--connect", ep)
+    assert missing.returncode != 0 and "nope.plan" in (missing.stderr + missing.stdout)
