@@ -32,25 +32,8 @@ DEFAULT_MODE_MAP_PATH = Path("~/.pymavlink/custom_mode_map.json")
 
 def parse_address(text: str, port_shift: int = 0, allow_zero: bool = False
                   ) -> tuple[str, int]:
-    """``HOST:PORT`` (``[v6]:PORT``) -> ``(host, port + port_shift)``, as ``f16-sitl`` does:
-    ``--instance`` shifts every port, given or default; port 0 (ephemeral, where allowed)
-    stays 0. Raises ``ValueError`` with the reason."""
-    host, sep, port_s = text.strip().rpartition(":")
-    if not sep or not host:
-        raise ValueError(f"address must be HOST:PORT, got {text!r}")
-    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
-    try:
-        port = int(port_s)
-    except ValueError:
-        raise ValueError(f"port must be an integer in {text!r}") from None
-    if port == 0 and not allow_zero:
-        raise ValueError(f"port 0 is not allowed in {text!r}")
-    if port != 0:
-        port += port_shift
-    if not 0 <= port <= 65535:
-        raise ValueError(f"port {port} of {text!r} (instance shift {port_shift}) outside "
-                         "0..65535")
-    return host, port
+    """``protocol.parse_address`` with port 0 refused unless ``allow_zero``."""
+    return protocol.parse_address(text, port_shift, allow_zero)
 
 
 def _origin(text: str) -> tuple[float, float]:

@@ -55,3 +55,29 @@ AUTOPILOT_SYSID = 1
 AUTOPILOT_COMPID = 1
 PLANT_SYSID = 1
 PLANT_COMPID = 51  # MAV_COMP_ID_USER27: the simulator; any value distinct from 1 works
+
+
+def parse_address(text: str, port_shift: int = 0, allow_zero: bool = True
+                  ) -> tuple[str, int]:
+    """``HOST:PORT`` (``[v6]:PORT``) -> ``(host, port + port_shift)``.
+
+    ``--instance I`` shifts every port by ``INSTANCE_PORT_STEP * I``, given or default, in
+    both processes; port 0 (ephemeral, where ``allow_zero``) stays 0. Raises ``ValueError``
+    with the reason.
+    """
+    host, sep, port_s = text.strip().rpartition(":")
+    if not sep or not host:
+        raise ValueError(f"address must be HOST:PORT, got {text!r}")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    try:
+        port = int(port_s)
+    except ValueError:
+        raise ValueError(f"port must be an integer in {text!r}") from None
+    if port == 0 and not allow_zero:
+        raise ValueError(f"port 0 is not allowed in {text!r}")
+    if port != 0:
+        port += port_shift
+    if not 0 <= port <= 65535:
+        raise ValueError(f"port {port} of {text!r} (instance shift {port_shift}) outside "
+                         "0..65535")
+    return host, port

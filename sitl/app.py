@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from autopilot.protocol import parse_address
 from sitl.server import Address, PlantDiverged, PlantServer, ServerConfig, format_address
 
 __all__ = ["ServeConfig", "StateLog", "new_event_loop", "open_socket", "parse_address", "run",
@@ -41,24 +42,6 @@ PROG = "f16-sitl"
 MAX_DATAGRAM = 65_535
 DRAIN_LIMIT = 256
 """Datagrams read per readiness callback at most (timers run between batches in a flood)."""
-
-
-def parse_address(text: str, port_shift: int = 0) -> tuple[str, int]:
-    """``HOST:PORT`` (``[v6]:PORT``) -> ``(host, port + port_shift)``; port 0 stays 0
-    (ephemeral). Raises ``ValueError`` with the reason."""
-    host, sep, port_s = text.rpartition(":")
-    if not sep or not host:
-        raise ValueError(f"address must be HOST:PORT, got {text!r}")
-    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
-    try:
-        port = int(port_s)
-    except ValueError:
-        raise ValueError(f"port must be an integer in {text!r}") from None
-    if port != 0:
-        port += port_shift
-    if not 0 <= port <= 65535:
-        raise ValueError(f"port {port} of {text!r} (instance shift {port_shift}) outside 0..65535")
-    return host, port
 
 
 @dataclass(frozen=True)
