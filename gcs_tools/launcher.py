@@ -56,7 +56,7 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
-from gcs_tools.scenario import Scenario, ScenarioError
+from gcs_tools.scenario import Scenario
 from gcs_tools.simulate import (
     CONTROL_PERIOD_USEC,
     WIRE_FIELDS,
@@ -71,6 +71,7 @@ from gcs_tools.simulate import (
     plan_commands,
     step_usec,
     target_changes,
+    trim_scenario,
 )
 
 __all__ = ["LaunchConfig", "LaunchError", "launch"]
@@ -289,22 +290,10 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
     :class:`LaunchError` when a process does not start or a wait times out,
     :class:`ScenarioError` when the scenario cannot be trimmed.
     """
-    from sitl.mass import MassProperties
-    from sitl.plant import PlantConfig, build_params
-    from sitl.trim import TrimError, TrimTarget, trim
-
     cfg = config or LaunchConfig()
     say = say or (lambda _s: None)
     speed = math.inf if cfg.speed.strip().lower() == "max" else float(cfg.speed)
-    plant_cfg = PlantConfig(aero=scenario.aircraft.aero,
-                            mass=MassProperties(x_cg=scenario.aircraft.xcg))
-    params = build_params(plant_cfg)
-    try:
-        tr = trim(TrimTarget(scenario.trim.altitude_m, scenario.trim.airspeed_mps), plant_cfg,
-                  params)
-    except TrimError as e:
-        raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}") from None
-    alpha_trim_deg = tr.alpha_rad * (180.0 / math.pi)  # as simulate()
+    params, tr, alpha_trim_deg = trim_scenario(scenario)
     plans = plan_commands(scenario, alpha_trim_deg)
     n_rows = n_rows_of(scenario)
     end_usec = (n_rows - 1) * CONTROL_PERIOD_USEC

@@ -273,26 +273,12 @@ def target_changes(step: CommandStep, index: int, t_s: float, alpha: float | Non
     return specs
 
 
-def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
-    """Fly ``scenario`` from its trim; raises :class:`SimulationError` (refused command,
-    divergence) or :class:`ScenarioError` (trim impossible, alpha offset out of range)."""
-    from autopilot import commands as ac
-    from autopilot.control.params import ControlParams
-    from autopilot.core import AutopilotCore
-    from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls
-    from autopilot.nav import NavState
-    from sitl.link import MESSAGES_PER_FRAME, ActuatorDecoder, ActuatorFrame
+def trim_scenario(scenario: Scenario) -> tuple[np.ndarray, Any, float]:
+    """Plant parameters, the trim (``sitl.trim.TrimResult``) and the trim alpha [deg] of the
+    scenario's aircraft and condition; a condition that cannot be trimmed is a
+    ``ScenarioError`` naming it. Shared by ``simulate`` and the launcher."""
     from sitl.mass import MassProperties
-    from sitl.plant import (
-        DEFAULT_PLANT_DT_S,
-        Y_ALT,
-        Y_VT,
-        PlantConfig,
-        build_params,
-        plant_advance,
-        plant_outputs,
-    )
-    from sitl.sensors import plant_datagram
+    from sitl.plant import PlantConfig, build_params
     from sitl.trim import TrimError, TrimTarget, trim
 
     config = PlantConfig(aero=scenario.aircraft.aero,
@@ -303,7 +289,28 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
                   params)
     except TrimError as e:
         raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}") from None
-    alpha_trim_deg = tr.alpha_rad * _R2D
+    return params, tr, tr.alpha_rad * _R2D
+
+
+def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
+    """Fly ``scenario`` from its trim; raises :class:`SimulationError` (refused command,
+    divergence) or :class:`ScenarioError` (trim impossible, alpha offset out of range)."""
+    from autopilot import commands as ac
+    from autopilot.control.params import ControlParams
+    from autopilot.core import AutopilotCore
+    from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls
+    from autopilot.nav import NavState
+    from sitl.link import MESSAGES_PER_FRAME, ActuatorDecoder, ActuatorFrame
+    from sitl.plant import (
+        DEFAULT_PLANT_DT_S,
+        Y_ALT,
+        Y_VT,
+        plant_advance,
+        plant_outputs,
+    )
+    from sitl.sensors import plant_datagram
+
+    params, tr, alpha_trim_deg = trim_scenario(scenario)
     # resolve every entry before flying: a bad alpha offset is refused up front
     plans = plan_commands(scenario, alpha_trim_deg)
     x = np.array(tr.state, dtype=float)
