@@ -111,11 +111,22 @@ def test_velocity_law_holds_trim_and_asks_for_more_thrust_when_slow():
 
 def test_heading_hold():
     assert wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
-    assert heading_to_bank(0.0, 0.0, 175.0, 0.3, 0.5, G) == 0.0
+    assert heading_to_bank(0.0, 0.0, 175.0, 0.3, 0.5, G, 1.0) == 0.0
     # turn right towards a heading to the right, the short way round
-    assert heading_to_bank(math.radians(350), math.radians(10), 175.0, 0.3, 0.5, G) > 0.0
-    assert heading_to_bank(math.radians(10), math.radians(350), 175.0, 0.3, 0.5, G) < 0.0
+    assert heading_to_bank(math.radians(350), math.radians(10), 175.0, 0.3, 0.5, G, 1.0) > 0.0
+    assert heading_to_bank(math.radians(10), math.radians(350), 175.0, 0.3, 0.5, G, 1.0) < 0.0
     small = math.radians(1.0)
-    assert heading_to_bank(0.0, small, 175.0, 0.3, 0.5, G) == pytest.approx(
+    assert heading_to_bank(0.0, small, 175.0, 0.3, 0.5, G, 1.0) == pytest.approx(
         math.atan(175.0 * 0.3 * small / G))
-    assert heading_to_bank(0.0, math.radians(120), 175.0, 0.3, 0.5, G) == pytest.approx(0.5)
+    assert heading_to_bank(0.0, math.radians(120), 175.0, 0.3, 0.5, G, 1.0) == pytest.approx(0.5)
+
+
+def test_heading_hold_levels_the_wings_in_a_push_over():
+    """Below 0.8 g demanded the bank fades, and at 0.2 g and less it is wings level: a bank
+    with little or negative lift turns the aircraft the wrong way or not at all."""
+    full = heading_to_bank(0.0, math.radians(30), 175.0, 0.3, 0.5, G, 1.0)
+    assert full == pytest.approx(0.5)
+    assert heading_to_bank(0.0, math.radians(30), 175.0, 0.3, 0.5, G, 0.5) == pytest.approx(
+        0.25)
+    assert heading_to_bank(0.0, math.radians(30), 175.0, 0.3, 0.5, G, 0.2) == 0.0
+    assert heading_to_bank(0.0, math.radians(30), 175.0, 0.3, 0.5, G, -0.5) == 0.0

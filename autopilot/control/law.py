@@ -368,6 +368,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     mem[M_VHEDGE] = vhedge
 
     # 3. outer loops -> alpha, beta, phi commands
+    nz_d = 1.0  # ATTITUDE has no load-factor loop
     if mode == MODE_ATTITUDE:
         alpha_cmd = tgt[T_ALPHA]
     else:
@@ -409,7 +410,8 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     else:
         beta_cmd = 0.0
         if int(tgt[T_LAT]) == LAT_HEADING:
-            phi_cmd = heading_to_bank(nav[N_PSI], tgt[T_HDG], v, P[P_KPSI], P[P_BANK_MAX], g)
+            phi_cmd = heading_to_bank(nav[N_PSI], tgt[T_HDG], v, P[P_KPSI], P[P_BANK_MAX], g,
+                                      nz_d)
             out[O_HDG_REF] = tgt[T_HDG]
         else:
             lim = P[P_MIS_BANK] if mode == MODE_MISSION else P[P_BANK_MAX]

@@ -161,6 +161,12 @@ def velocity_law(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho, ma
     return thr, hedge, z_v, f, thrust, c_t
 
 
+NZ_BANK_ZERO = 0.2
+"""Load-factor demand [g] at and below which heading hold commands wings level."""
+NZ_BANK_FULL = 0.8
+"""Load-factor demand [g] from which heading hold commands its full bank."""
+
+
 @njit(cache=True)
 def wrap_pi(angle):
     """Angle wrapped to [-pi, pi)."""
@@ -168,9 +174,16 @@ def wrap_pi(angle):
 
 
 @njit(cache=True)
-def heading_to_bank(psi, psi_d, airspeed, k_psi, bank_max, g):
+def heading_to_bank(psi, psi_d, airspeed, k_psi, bank_max, g, nz_d):
     """Proportional heading hold: the coordinated-turn bank for a turn rate
-    ``k_psi * (psi_d - psi)``, ``phi_d = atan(V k_psi e / g)``, limited to +-bank_max."""
+    ``k_psi * (psi_d - psi)``, ``phi_d = atan(V k_psi e / g)``, limited to +-bank_max.
+
+    A bank turns the aircraft only through the lift's horizontal part, g n_z sin(phi) / V:
+    while the longitudinal loop pushes below ``NZ_BANK_FULL`` g (a push-over to stop a climb
+    on entering AUTOPILOT) the bank demand fades out linearly to wings level at
+    ``NZ_BANK_ZERO`` g, so a banked push-over never turns the wrong way and the heading
+    loop never winds the bank up against it."""
     e = wrap_pi(psi_d - psi)
     phi_d = math.atan(airspeed * k_psi * e / g)
-    return min(max(phi_d, -bank_max), bank_max)
+    fade = min(max((nz_d - NZ_BANK_ZERO) / (NZ_BANK_FULL - NZ_BANK_ZERO), 0.0), 1.0)
+    return fade * min(max(phi_d, -bank_max), bank_max)
