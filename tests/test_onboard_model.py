@@ -211,8 +211,7 @@ def test_signs_agree_with_the_stevens_lewis_tables():
     """Sanity of the sign conventions against an independent F-16 model (S&L low fidelity):
     lift slope, pitch stiffness with elevator, dihedral, weathercock, roll damping."""
     path = ROOT / "sitl" / "data" / "stevens_lewis_lofi_tables.json"
-    if not path.exists():
-        pytest.skip("S&L tables not present")
+    assert path.exists(), f"reference tables missing: {path}"  # a missing reference fails
     data = json.loads(path.read_text())
     cz0 = dict(zip(data["breakpoints"]["alpha_deg"], data["tables"]["CZ0"]["data"],
                    strict=True))
