@@ -48,8 +48,7 @@ def _fly(processes, *gcs_ports: int) -> tuple[Station, Proc]:
 
 def _mavproxy() -> str:
     exe = Path(PY).with_name("mavproxy.py")
-    if not exe.exists():
-        pytest.skip("MAVProxy is not installed in this environment")
+    assert exe.exists(), f"MAVProxy (a dev dependency) is not installed: {exe}"
     return str(exe)
 
 
@@ -102,9 +101,9 @@ def test_mavproxy_params_modes_altitude_speed(processes, tmp_path):
 
 
 def test_mavsdk_params_modes_altitude_speed(processes):
-    mavsdk = pytest.importorskip("mavsdk")
-    if not hasattr(mavsdk, "Mavsdk"):
-        pytest.skip("needs the native MAVSDK binding (mavsdk >= 4), not the gRPC one")
+    import mavsdk  # a dev dependency: missing is a failure, not a skip
+
+    assert hasattr(mavsdk, "Mavsdk"), "needs the native MAVSDK binding (mavsdk >= 4)"
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkMessage
     from mavsdk.plugins.param import Param, ParamError

@@ -51,9 +51,9 @@ def _download(ap_port: int) -> list[mc.Item]:
 
 
 def test_mavsdk_mission_plugin(processes):
-    mavsdk = pytest.importorskip("mavsdk")
-    if not hasattr(mavsdk, "Mavsdk"):
-        pytest.skip("needs the native MAVSDK binding (mavsdk >= 4)")
+    import mavsdk  # a dev dependency: missing is a failure, not a skip
+
+    assert hasattr(mavsdk, "Mavsdk"), "needs the native MAVSDK binding (mavsdk >= 4)"
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
 
     port = free_udp_port()
@@ -98,8 +98,7 @@ def test_mavsdk_mission_plugin(processes):
 
 def test_mavproxy_wp_load_and_list(processes, tmp_path):
     exe = Path(PY).with_name("mavproxy.py")
-    if not exe.exists():
-        pytest.skip("MAVProxy is not installed in this environment")
+    assert exe.exists(), f"MAVProxy (a dev dependency) is not installed: {exe}"
     port = free_udp_port()
     env = dict(os.environ, HOME=str(tmp_path))
     mp = Proc([PY, str(exe), f"--master=udpin:127.0.0.1:{port}", "--no-state",

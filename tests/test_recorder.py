@@ -18,12 +18,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun as rr  # noqa: E402 - a runtime dependency: missing is a failure
+from rerun.chunk import RrdReader  # noqa: E402
 
 from gcs_tools import recorder as grec
 from gcs_tools import tlog as gtlog
-
-rr = pytest.importorskip("rerun")
-from rerun.chunk import RrdReader  # noqa: E402
 
 R2D = 180.0 / math.pi
 N = 500  # 5 s at 100 Hz
