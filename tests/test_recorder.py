@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rerun as rr  # noqa: E402 - a runtime dependency: missing is a failure
-from rerun.chunk import RrdReader  # noqa: E402
+import rerun as rr
+from rerun.chunk import RrdReader
 
 from gcs_tools import recorder as grec
 from gcs_tools import tlog as gtlog
