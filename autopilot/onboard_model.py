@@ -273,6 +273,18 @@ def morelli_core(c, alpha, beta, p, q, r, de, da, dr, airspeed, xcg, b, cbar, xc
 
 
 @njit(cache=True)
+def model_forces(c, ac, alpha, beta, p, q, r, airspeed, rho, u0, bias, thrust):
+    """Body-axis force (X, Y, Z) [N] of the on-board model: Morelli coefficients at the
+    surfaces ``u0`` plus the estimated coefficient ``bias`` (CX, CY, CZ), and ``thrust`` [N]
+    along body x. The one force build-up of the design model and the speed law."""
+    v = max(airspeed, 1.0)
+    qs = 0.5 * rho * v * v * ac[AC_S]
+    cx, cy, cz, _, _, _ = morelli_core(c, alpha, beta, p, q, r, u0[0], u0[1], u0[2], v,
+                                       ac[AC_XCG], ac[AC_B], ac[AC_CBAR], ac[AC_XCG_REF])
+    return qs * (cx + bias[0]) + thrust, qs * (cy + bias[1]), qs * (cz + bias[2])
+
+
+@njit(cache=True)
 def morelli_rate_derivatives(c, alpha):
     """Force rate derivatives (CXq, CYp, CYr, CZq) [per unit qhat, phat, rhat] at ``alpha``:
     the coefficients of the paper's ``g1a`` (Eq. 1, third matrix)."""

@@ -78,6 +78,7 @@ from autopilot.onboard_model import (
     AC_S,
     AC_XCG,
     AC_XCG_REF,
+    model_forces,
     morelli_control_derivatives,
     morelli_core,
     morelli_rate_derivatives,
@@ -120,12 +121,7 @@ def design_x1(c, ac, alpha, beta, phi, theta, airspeed, rho, thrust, u0, bias):
     cbar = ac[AC_CBAR]
     g = ac[AC_G]
     v = max(airspeed, 1.0)
-    qs = 0.5 * rho * v * v * s
-    cx, cy, cz, _, _, _ = morelli_core(c, alpha, beta, 0.0, 0.0, 0.0, u0[0], u0[1], u0[2], v,
-                                       ac[AC_XCG], b, cbar, ac[AC_XCG_REF])
-    fx = qs * (cx + bias[0]) + thrust
-    fy = qs * (cy + bias[1])
-    fz = qs * (cz + bias[2])
+    fx, fy, fz = model_forces(c, ac, alpha, beta, 0.0, 0.0, 0.0, v, rho, u0, bias, thrust)
     sa, ca = math.sin(alpha), math.cos(alpha)
     sb, cb = math.sin(beta), math.cos(beta)
     sp, cp = math.sin(phi), math.cos(phi)

@@ -10,14 +10,11 @@ import math
 from numba import njit
 
 from autopilot.onboard_model import (
-    AC_B,
     AC_CBAR,
     AC_G,
     AC_MASS,
     AC_S,
-    AC_XCG,
-    AC_XCG_REF,
-    morelli_core,
+    model_forces,
     morelli_cz_alpha,
     power_from_thrust,
     steady_thrust,
@@ -116,13 +113,8 @@ def speed_dynamics(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho, 
     m = ac[AC_MASS]
     g = ac[AC_G]
     v = max(airspeed, 1.0)
-    qs = 0.5 * rho * v * v * ac[AC_S]
     thrust = thrust_from_power(eng, power_pct, mach, altitude)
-    cx, cy, cz, _, _, _ = morelli_core(c, alpha, beta, p, q, r, u0[0], u0[1], u0[2], v,
-                                       ac[AC_XCG], ac[AC_B], ac[AC_CBAR], ac[AC_XCG_REF])
-    fx = qs * (cx + bias[0]) + thrust
-    fy = qs * (cy + bias[1])
-    fz = qs * (cz + bias[2])
+    fx, fy, fz = model_forces(c, ac, alpha, beta, p, q, r, v, rho, u0, bias, thrust)
     sa, ca = math.sin(alpha), math.cos(alpha)
     sb, cb = math.sin(beta), math.cos(beta)
     sp, cp = math.sin(phi), math.cos(phi)
