@@ -81,6 +81,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
                          status_interval_s=args.status_interval_s, quiet=args.quiet,
                          log_csv=args.log_csv, log_binary=args.log_format == "f64")
     env = _environment(args)
+    if args.plant == "jsbsim":
+        return _serve_jsbsim(args, config, server_config, env)
     plant = env.uncertainty.plant_config(_config(args)) if env is not None else _config(args)
     params = build_params(plant)
     target = TrimTarget(args.altitude_m, args.airspeed_mps, args.gamma_deg, args.turn_rate_deg_s)
@@ -101,15 +103,47 @@ def _cmd_serve(args: argparse.Namespace) -> int:
               f"{args.airspeed_mps:g} m/s, x_cg {args.xcg:g}: alpha {s['alpha_deg']:.4f} deg, "
               f"elevator {s['elevator_deg']:.4f} deg, throttle {s['throttle']:.4f}",
               file=sys.stderr, flush=True)
-    signer = None
-    if args.signing_key is not None:
-        import time
-
-        from autopilot.protocol.framesign import frame_signer_from_file
-
-        signer = frame_signer_from_file(args.signing_key, "sitl", time.time())
+    signer = _signer(args)
     return run(config, lambda now: PlantServer(server_config, params, x0, u0, now, running,
                                                signer))
+
+
+def _serve_jsbsim(args: argparse.Namespace, config: Any, server_config: Any, env: Any) -> int:
+    """``serve --plant jsbsim``: JSBSim's F-16 (``sitl.jsbsim``) behind the same server."""
+    import numpy as np
+
+    from sitl.app import run
+    from sitl.jsbsim.environment import jsbsim_environment
+    from sitl.plant import build_params
+    from sitl.server import PlantServer
+
+    if env is not None or args.aero != "hifi" or args.xcg != 0.35:
+        raise ValueError("--plant jsbsim flies JSBSim's own aerodynamics, mass and CG in still "
+                         "air: --aero, --xcg and the environment options do not apply")
+    if args.gamma_deg != 0.0 or args.turn_rate_deg_s != 0.0:
+        raise ValueError("--plant jsbsim trims straight and level flight only")
+    params = build_params()
+    running = jsbsim_environment(args.altitude_m, args.airspeed_mps, params)
+    tr = running.trim
+    x0, u0 = running.initial_state(tr.state), np.asarray(tr.controls, dtype=float).copy()
+    if not args.quiet:
+        s = tr.summary()
+        print(f"f16-sitl: trimmed jsbsim f16 at {args.altitude_m:g} m, {args.airspeed_mps:g} "
+              f"m/s: alpha {s['alpha_deg']:.4f} deg, elevator {s['elevator_deg']:.4f} deg, "
+              f"throttle {s['throttle']:.4f}", file=sys.stderr, flush=True)
+    signer = _signer(args)
+    return run(config, lambda now: PlantServer(server_config, params, x0, u0, now, running,
+                                               signer))
+
+
+def _signer(args: argparse.Namespace) -> Any:
+    if args.signing_key is None:
+        return None
+    import time
+
+    from autopilot.protocol.framesign import frame_signer_from_file
+
+    return frame_signer_from_file(args.signing_key, "sitl", time.time())
 
 
 def _environment(args: argparse.Namespace) -> Any:
@@ -152,6 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_serve = sub.add_parser("serve", help="trim, then serve the plant over MAVLink/UDP in "
                              "lockstep with an autopilot")
     _add_condition(p_serve)
+    p_serve.add_argument("--plant", choices=("tp1538", "jsbsim"), default="tp1538",
+                         help="the plant: ours (NASA TP-1538 data) or JSBSim's F-16 with its "
+                         "FCS bypassed (sitl.jsbsim) (tp1538)")
     p_serve.add_argument("--listen", default=f"127.0.0.1:{SIM_PORT}",
                          help=f"HOST:PORT the autopilot sends to (127.0.0.1:{SIM_PORT}; "
                          "port 0 picks a free one, printed as 'listening on HOST:PORT')")

@@ -76,6 +76,7 @@ from gcs_tools.flight.simulate import (
     n_rows_of,
     new_record,
     plan_commands,
+    plant_outputs_of,
     step_usec,
     target_changes,
     trim_scenario,
@@ -350,7 +351,9 @@ def _plant_argv(cfg: LaunchConfig, s: Scenario, log: Path,
                 environment: Path | None = None) -> list[str]:
     return [cfg.python, "-m", "sitl.cli", "serve", "--altitude-m", repr(s.trim.altitude_m),
             "--airspeed-mps", repr(s.trim.airspeed_mps), "--xcg", repr(s.aircraft.xcg),
-            "--aero", s.aircraft.aero, "--listen", f"{HOST}:0", "--speed", cfg.speed,
+            "--aero", s.aircraft.aero, *(["--plant", s.aircraft.plant]
+                                         if s.aircraft.plant != "tp1538" else []),
+            "--listen", f"{HOST}:0", "--speed", cfg.speed,
             "--hold-at-start", "--log-csv", str(log), "--log-format", "f64", "--quiet",
             "--status-interval-s", "0",
             *(["--environment", str(environment)] if environment is not None else [])]
@@ -538,8 +541,7 @@ def _merge(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_deg: f
     import numpy as np
 
     from autopilot.protocol import CustomMode
-    from sitl.plant import plant_outputs
-
+    plant_outputs = plant_outputs_of(scenario)
     p_cols, plant_rows = _read_log(plant_log)
     a_cols, ap_rows = _read_log(ap_log)
     nx = sum(1 for c in p_cols if c.startswith("x"))

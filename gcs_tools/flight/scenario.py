@@ -3,7 +3,8 @@
 A scenario is YAML::
 
     name: paper-altitude
-    aircraft: {aero: hifi, xcg: 0.35}       # hifi | lofi; CG as a fraction of the MAC
+    aircraft: {aero: hifi, xcg: 0.35}       # hifi | lofi; CG as a fraction of the MAC;
+                                            # plant: tp1538 (default) | jsbsim
     trim: {altitude_m: 4500, airspeed_mps: 175}
     duration_s: 60
     commands:                               # applied at simulation time at_s; keys may combine
@@ -80,6 +81,7 @@ from pydantic import (
     Field,
     Tag,
     ValidationError,
+    model_serializer,
     model_validator,
 )
 
@@ -121,6 +123,24 @@ class Aircraft(BaseModel):
     """Aerodynamic model of the plant."""
     xcg: float = Field(default=0.35, ge=0.2, le=0.5)
     """Centre of gravity [fraction of the mean aerodynamic chord]."""
+    plant: Literal["tp1538", "jsbsim"] = "tp1538"
+    """The plant: ours (NASA TP-1538 data) or JSBSim's F-16 (``sitl.jsbsim``: its own
+    aerodynamics, mass and CG, engine; ``aero`` and ``xcg`` must then stay at their
+    defaults, and ``disturbances:``/``uncertainty:`` are not carried yet)."""
+
+    @model_validator(mode="after")
+    def _jsbsim_own(self) -> Aircraft:
+        if self.plant == "jsbsim" and (self.aero != "hifi" or self.xcg != 0.35):
+            raise ValueError("plant jsbsim flies JSBSim's own aerodynamics and CG: leave aero "
+                             "and xcg at their defaults (hifi, 0.35)")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: Any) -> Any:
+        out = handler(self)
+        if isinstance(out, dict) and self.plant == "tp1538":
+            out.pop("plant", None)  # the default plant's records stay as they were
+        return out
 
 
 class TrimCondition(BaseModel):
@@ -399,6 +419,13 @@ class Scenario(BaseModel):
         """The two sections as the plant's ``sitl.environment.Environment``."""
         return Environment(disturbances=self.disturbances or Disturbances(),
                            uncertainty=self.uncertainty or Uncertainty())
+
+    @model_validator(mode="after")
+    def _plant_environment(self) -> Scenario:
+        if self.aircraft.plant == "jsbsim" and self.disturbed:
+            raise ValueError("aircraft.plant: jsbsim does not carry disturbances: or "
+                             "uncertainty: yet (fly them on the tp1538 plant)")
+        return self
 
     @model_validator(mode="after")
     def _ordered(self) -> Scenario:

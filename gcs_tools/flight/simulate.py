@@ -275,6 +275,15 @@ def trim_scenario(scenario: Scenario) -> tuple[np.ndarray, Any, float]:
     from sitl.plant import PlantConfig, build_params
     from sitl.trim import TrimError, TrimTarget, trim
 
+    if scenario.aircraft.plant == "jsbsim":
+        from sitl.jsbsim.environment import jsbsim_trim
+
+        try:
+            params, tr = jsbsim_trim(scenario.trim.altitude_m, scenario.trim.airspeed_mps)
+        except ValueError as e:
+            raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}"
+                                ) from None
+        return params, tr, tr.alpha_rad * RAD_TO_DEG
     config = PlantConfig(aero=scenario.aircraft.aero,
                          mass=MassProperties(x_cg=scenario.aircraft.xcg))
     if scenario.uncertainty is not None:
@@ -291,7 +300,12 @@ def trim_scenario(scenario: Scenario) -> tuple[np.ndarray, Any, float]:
 def plant_environment(scenario: Scenario, params: np.ndarray) -> Any:
     """The scenario's running ``sitl.environment.PlantEnvironment`` next to the plant of
     ``params`` (built as ``f16-sitl serve --environment`` builds it), or None when it changes
-    nothing (no section, or only model error: already in ``params``)."""
+    nothing (no section, or only model error: already in ``params``). The jsbsim plant
+    is always one (``sitl.jsbsim.environment``: the Python loop flies it)."""
+    if scenario.aircraft.plant == "jsbsim":
+        from sitl.jsbsim.environment import jsbsim_environment
+
+        return jsbsim_environment(scenario.trim.altitude_m, scenario.trim.airspeed_mps, params)
     if not scenario.disturbed:
         return None
     from sitl.environment import PlantEnvironment
@@ -300,6 +314,18 @@ def plant_environment(scenario: Scenario, params: np.ndarray) -> Any:
     env = PlantEnvironment(scenario.environment(), params, DEFAULT_PLANT_DT_S,
                            CONTROL_PERIOD_USEC * 1e-6, PlantConfig().geometry.span_m)
     return env if env.active else None
+
+
+def plant_outputs_of(scenario: Scenario) -> Any:
+    """``outputs(x, u, params)`` in ``sitl.plant.plant_outputs``'s layout for the scenario's
+    plant (JSBSim's forces and air data travel in its inputs: ``sitl.jsbsim``)."""
+    if scenario.aircraft.plant == "jsbsim":
+        from sitl.jsbsim.environment import jsbsim_outputs
+
+        return jsbsim_outputs
+    from sitl.plant import plant_outputs
+
+    return plant_outputs
 
 
 def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
@@ -317,11 +343,11 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
         Y_ALT,
         Y_VT,
         plant_advance,
-        plant_outputs,
     )
     from sitl.sensors import plant_datagram
 
     params, tr, alpha_trim_deg = trim_scenario(scenario)
+    plant_outputs = plant_outputs_of(scenario)
     # resolve every entry before flying: a bad alpha offset is refused up front
     plans = plan_commands(scenario, alpha_trim_deg)
     x = np.array(tr.state, dtype=float)
