@@ -183,9 +183,8 @@ class JsbsimPlant:
         f = self.fdm
         m_slug = float(f["inertia/mass-slugs"])
         e = np.empty(N_EXTRAS)
-        for i, axis in enumerate("xyz"):
-            lbf = float(f[f"forces/fb{axis}-total-lbs"]) - float(f[f"forces/fb{axis}-weight-lbs"])
-            e[E_AX + i] = lbf / m_slug * FT_TO_M
+        for i, axis in enumerate("xyz"):  # FGAircraft's total: every force but gravity
+            e[E_AX + i] = float(f[f"forces/fb{axis}-total-lbs"]) / m_slug * FT_TO_M
         e[E_THRUST] = float(f["propulsion/engine/thrust-lbs"]) * LBF_TO_N
         e[E_MACH] = float(f["velocities/mach"])
         e[E_QBAR] = float(f["aero/qbar-psf"]) * LBF_FT2_TO_PA
