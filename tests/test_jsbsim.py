@@ -70,8 +70,10 @@ def test_derived_aircraft_has_our_fcs_and_none_of_jsbsims() -> None:
             assert float(a.findtext("lag", "nan")) == 20.2
     # no fly-by-wire PID of JSBSim's left; the aerodynamics are the installed file's
     assert not [c for c in fcs.iter() if c.tag == "pid"]
-    assert ET.tostring(root.find("aerodynamics")) == ET.tostring(
-        ET.parse(source).getroot().find("aerodynamics"))
+    ours_aero, installed_aero = (root.find("aerodynamics"),
+                                 ET.parse(source).getroot().find("aerodynamics"))
+    assert ours_aero is not None and installed_aero is not None
+    assert ET.tostring(ours_aero) == ET.tostring(installed_aero)
     assert not (Path(__file__).resolve().parents[1] / "sitl" / "jsbsim" / "f16.xml").exists()
 
 
