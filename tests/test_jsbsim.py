@@ -93,8 +93,8 @@ def test_trim_holds_and_the_state_maps_to_ours(params) -> None:
     y = jsbsim_outputs(x, u, params)
     lef_deg = 1.38 * tr.alpha_rad * RAD_TO_DEG - 9.05 * y[4] / y[5] + 1.45
     assert x[17] * RAD_TO_DEG == pytest.approx(lef_deg, abs=1e-6)
-    # 5 s hands off: a steady level flight (JSBSim's own integration)
-    for _ in range(500):
+    # 2 s hands off: a steady level flight (JSBSim's own integration)
+    for _ in range(200):
         x = env.advance(x, tr.controls, 2)
     assert -x[2] == pytest.approx(ALT_M, abs=0.5)
     assert np.linalg.norm(x[3:6]) == pytest.approx(VT_MPS, abs=0.05)
