@@ -205,3 +205,13 @@ def test_scenario_key_is_checked() -> None:
         parse_scenario({**SHORT, "disturbances": {"wind": {"speed_mps": 5.0}}})
     # the default plant's record does not name it (byte-identical to before)
     assert "plant" not in parse_scenario({**SHORT, "aircraft": {}}).aircraft.model_dump()
+
+
+def test_serve_refuses_what_the_jsbsim_plant_does_not_carry(capsys) -> None:
+    from sitl.cli import main as sitl_main
+
+    base = ["serve", "--plant", "jsbsim", "--altitude-m", "4500", "--airspeed-mps", "175"]
+    for extra in (["--xcg", "0.3"], ["--aero", "lofi"], ["--wind-mps", "5"],
+                  ["--turn-rate-deg-s", "3"]):
+        assert sitl_main(base + extra) == 2, extra
+        assert "--plant jsbsim" in capsys.readouterr().err
