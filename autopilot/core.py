@@ -166,6 +166,40 @@ def _finite_nav(a):
     return True
 
 
+@dataclass(frozen=True)
+class CompiledState:
+    """A core's law inputs and step clock for a compiled loop
+    (:meth:`AutopilotCore.compiled_state`)."""
+
+    law_params: np.ndarray
+    """Packed control parameters (``ControlParams.to_array``, layout ``P_*``), read-only."""
+    coefficients: np.ndarray
+    """On-board aerodynamic model (``load_morelli``), read-only."""
+    constants: np.ndarray
+    """On-board aircraft constants (``AircraftConstants.to_array``)."""
+    engine: np.ndarray
+    """On-board engine tables (``load_engine``), read-only."""
+    memory: np.ndarray
+    """Copy of the controller memory (layout ``law.M_*``)."""
+    targets: np.ndarray
+    """Copy of the targets vector (``Targets.to_array``): the mode and references."""
+    period_s: float
+    """Control period [s]."""
+    last_time_s: float
+    """Time of the last law step [s]; NaN before the first."""
+    next_time_s: float
+    """Next control instant [s] (-inf before the first step)."""
+    has_command: bool
+    """True once a law step gave a command (frames before ``next_time_s`` would get it
+    held)."""
+
+
+def diagnostic_output_index(name: str) -> int:
+    """Index in the law's output vector (``law.O_*``) of the scalar diagnostic ``name``
+    (a :class:`Diagnostics` attribute, e.g. ``alpha_ref_rad``)."""
+    return _DIAG_SCALARS[name][0]
+
+
 class AutopilotCore:
     """The autopilot's state machine around the compiled control step (sans-IO)."""
 
@@ -257,17 +291,54 @@ class AutopilotCore:
         dt = period if self._last_time is None else t - self._last_time
         dt = min(max(dt, 0.0), MAX_STEP_PERIODS * period)
         assert self._mem is not None
-        self._mem, out = law.control_step(self._p, self._coef, self._ac, self._eng, self._mem,
-                                          a, self._tgt, dt)
+        mem, out = law.control_step(self._p, self._coef, self._ac, self._eng, self._mem, a,
+                                    self._tgt, dt)
+        return self._commit(mem, nav, out)
+
+    def _commit(self, mem: np.ndarray, nav: NavState,
+                out: np.ndarray) -> tuple[ActuatorCommand, Diagnostics]:
+        """The law ran on ``nav`` with memory result ``mem`` and output ``out``."""
+        t = nav.time_s
+        self._mem = mem
         self._last_time = t
         # next control instant on the period grid through the last step
-        self._next_time = t + period
+        self._next_time = t + self._params.dt_s
         self._last_nav = nav
         cmd = ActuatorCommand(float(out[law.O_DE]), float(out[law.O_DA]), float(out[law.O_DR]),
                               float(out[law.O_THR]))
         diag = self._diagnostics(t, out)
         self._last = (cmd, diag)
         return self._last
+
+    # --- the compiled closed loop (gcs_tools.flight.kernel) --------------------------
+    def compiled_state(self) -> CompiledState:
+        """What a compiled loop needs to run :meth:`step`'s law where this core stands: the
+        law's constant inputs, a copy of the controller memory and the step clock. The loop
+        must reproduce :meth:`step` exactly (``law.control_step`` on ``nav_to_array`` of the
+        decoded frame, ``dt`` as :meth:`step` computes it) and hand its last step back
+        through :meth:`adopt_compiled_step`; targets and modes change only between such
+        runs, through :func:`autopilot.commands.handle`."""
+        if self._mem is None:
+            raise RuntimeError("compiled_state before reset")
+        return CompiledState(
+            law_params=self._p, coefficients=self._coef, constants=self._ac,
+            engine=self._eng, memory=self._mem.copy(), targets=self._tgt.copy(),
+            period_s=self._params.dt_s,
+            last_time_s=math.nan if self._last_time is None else self._last_time,
+            next_time_s=self._next_time, has_command=self._last is not None)
+
+    def adopt_compiled_step(self, memory: np.ndarray, nav: NavState,
+                            out: np.ndarray) -> tuple[ActuatorCommand, Diagnostics]:
+        """Continue after a compiled loop whose last law step ran on ``nav`` and left the
+        controller memory ``memory`` and the output vector ``out`` (``law.O_*``): the core
+        is then exactly as if :meth:`step` had taken every step itself (the returned
+        command and diagnostics are that last step's)."""
+        if self._mem is None:
+            raise RuntimeError("adopt_compiled_step before reset")
+        if memory.shape != (law.M_N,) or out.shape != (law.O_N,):
+            raise ValueError(f"memory must have shape ({law.M_N},) and out ({law.O_N},)")
+        return self._commit(np.array(memory, dtype=float), nav,
+                            np.array(out, dtype=float))
 
     def _hold(self, nav: NavState) -> tuple[ActuatorCommand, Diagnostics]:
         if self._last is not None:

@@ -304,123 +304,195 @@ def plant_environment(scenario: Scenario, params: np.ndarray) -> Any:
 
 def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
     """Fly ``scenario`` from its trim; raises :class:`SimulationError` (refused command,
-    divergence) or :class:`ScenarioError` (trim impossible, alpha offset out of range)."""
-    from autopilot import commands as ac
-    from autopilot.control.params import ControlParams
-    from autopilot.core import AutopilotCore
-    from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls
-    from autopilot.nav import NavState
-    from autopilot.protocol import PLANT_COMPID, PLANT_SYSID
-    from sitl.link import MESSAGES_PER_FRAME, ActuatorDecoder, ActuatorFrame
-    from sitl.plant import (
-        DEFAULT_PLANT_DT_S,
-        Y_ALT,
-        Y_VT,
-        plant_advance,
-        plant_outputs,
-    )
-    from sitl.sensors import plant_datagram
+    divergence) or :class:`ScenarioError` (trim impossible, alpha offset out of range).
 
-    params, tr, alpha_trim_deg = trim_scenario(scenario)
-    # resolve every entry before flying: a bad alpha offset is refused up front
-    plans = plan_commands(scenario, alpha_trim_deg)
-    x = np.array(tr.state, dtype=float)
-    u = np.array(tr.controls, dtype=float)
-    env = plant_environment(scenario, params)
-    if env is not None:
-        x = env.initial_state(x)
-    still = np.zeros(3)
-    n_rows = n_rows_of(scenario)
-    data, wire = new_record(n_rows)
-    modes: list[str] = []
-    applied: list[AppliedCommand] = []
-    specs: list[StepSpec] = []
-    nav_decoder = PlantFrameDecoder()
-    act_decoder = ActuatorDecoder()
-    core = AutopilotCore(ControlParams())
-    plant_seq = 0
-    ap_seq = 0
-    next_plan = 0
+    The control periods between command times run in one compiled call
+    (:mod:`gcs_tools.flight.kernel`), with the same record as :func:`simulate_python`'s
+    loop bit for bit; the Python loop flies the first row, the rows the kernel hands back
+    (a divergence or refusal: the messages are that loop's) and scenarios whose plant
+    environment is active (wind, turbulence, gusts, sensor errors, delay, faults: not
+    compiled)."""
+    flight = Flight(scenario)
+    with _progress_bar(scenario, flight.n_rows, progress) as bar:
+        if flight.env is None:
+            flight.fly_compiled(bar)
+        else:
+            flight.fly_python(bar)
+    return flight.result(flight.n_rows, True)
 
-    def result(rows: int, completed: bool) -> SimulationResult:
-        return build_result(scenario, dict(tr.summary()), alpha_trim_deg, data, wire, modes,
-                            applied, specs, rows, completed)
 
-    bar = None
+def simulate_python(scenario: Scenario, progress: bool = False) -> SimulationResult:
+    """:func:`simulate` with every control period in the Python loop (the reference the
+    compiled loop is held to, and the path of the environments it does not compile)."""
+    flight = Flight(scenario)
+    with _progress_bar(scenario, flight.n_rows, progress) as bar:
+        flight.fly_python(bar)
+    return flight.result(flight.n_rows, True)
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def __enter__(self) -> _NoBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+
+def _progress_bar(scenario: Scenario, n_rows: int, progress: bool) -> Any:
     if progress and sys.stderr.isatty():
         from tqdm import tqdm
 
-        bar = tqdm(total=n_rows, desc=scenario.name, unit="step", unit_scale=True, leave=False)
-    try:
-        for k in range(n_rows):
-            time_usec = k * CONTROL_PERIOD_USEC
-            t_s = time_usec / 1e6
-            y = (plant_outputs(x, u, params) if env is None
-                 else plant_outputs(x, env.inputs(u), env.params))
-            why = _diverged(x, y[Y_VT], y[Y_ALT])
-            if why is not None:
-                raise SimulationError(f"{scenario.name}: flight diverged at t = {t_s:.2f} s: "
-                                      f"{why}", result(k, False))
-            try:
-                datagram = (plant_datagram(time_usec, x, u, params, plant_seq) if env is None
-                            else env.datagram(time_usec, x, u, plant_seq, PLANT_SYSID,
-                                              PLANT_COMPID))
-            except OverflowError as e:
-                raise SimulationError(f"{scenario.name}: flight diverged at t = {t_s:.2f} s: "
-                                      f"{e}", result(k, False)) from None
-            plant_seq = (plant_seq + MESSAGES_PER_FRAME) & 0xFF
-            navs = [e for e in nav_decoder.feed(datagram) if isinstance(e, NavState)]
-            if len(navs) != 1:
-                raise SimulationError(f"{scenario.name}: plant frame at t = {t_s:.2f} s did not "
-                                      f"decode: {nav_decoder.stats}", result(k, False))
-            nav = navs[0]
-            if k == 0:
-                core.reset(nav)
-            while next_plan < len(plans) and step_usec(plans[next_plan][1].at_s) <= time_usec:
-                i, step, alpha, cmds = plans[next_plan]
-                before = core.targets
-                for cmd in cmds:
-                    res = ac.handle(core, cmd)
-                    # the reason a ground station gets: a STATUSTEXT comes with refusals only
-                    applied.append(AppliedCommand(i, t_s, repr(cmd), res.result.name,
-                                                  "" if res.accepted else res.reason))
-                    if not res.accepted:
-                        raise SimulationError(
-                            f"{scenario.name}: commands[{i}] at t = {t_s:.2f} s: {cmd!r} "
-                            f"refused ({res.result.name}): {res.reason}", result(k, False))
-                specs.extend(target_changes(step, i, t_s, alpha, before, core.targets))
-                next_plan += 1
-            cmd_out, diag = core.step(nav)
-            if diag.time_s != nav.time_s:  # a held command would break the 100 Hz loop
-                raise SimulationError(f"{scenario.name}: the autopilot did not run its law at "
-                                      f"t = {t_s:.2f} s (held the {diag.time_s:.2f} s command)",
-                                      result(k, False))
-            actuator = encode_actuator_controls(nav_time_usec_of(nav), cmd_out.elevator_rad,
-                                                cmd_out.aileron_rad, cmd_out.rudder_rad,
-                                                cmd_out.throttle, ap_seq)
-            ap_seq = (ap_seq + 1) & 0xFF
-            frames = [e for e in act_decoder.feed(actuator) if isinstance(e, ActuatorFrame)]
-            if len(frames) != 1 or frames[0].time_usec != time_usec:
-                raise SimulationError(f"{scenario.name}: actuator frame at t = {t_s:.2f} s was "
-                                      f"dropped: {act_decoder.stats}", result(k, False))
-            af = frames[0]
-            fill_plant_columns(data[k], x, u, y)
-            fill_autopilot_columns(data[k], t_s, diag, cmd_out)
-            if scenario.disturbed:
-                fill_wind_columns(data[k], x, still if env is None else env.wind_ned_mps)
-            for j, f in enumerate(WIRE_FIELDS):
-                wire[k, j] = getattr(nav, f)
-            modes.append(diag.mode.name)
-            u = np.array([af.throttle, af.elevator_rad, af.aileron_rad, af.rudder_rad])
-            if k + 1 < n_rows:
-                x = (plant_advance(x, u, DEFAULT_PLANT_DT_S, PLANT_STEPS_PER_PERIOD, params)
-                     if env is None else env.advance(x, u, PLANT_STEPS_PER_PERIOD))
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
-    return result(n_rows, True)
+        return tqdm(total=n_rows, desc=scenario.name, unit="step", unit_scale=True, leave=False)
+    return _NoBar()
+
+
+class Flight:
+    """One run of a scenario in the making: the plant state, the autopilot core, the record.
+
+    :meth:`python_row` is the offline loop's control period (module docstring, steps 1-4);
+    :meth:`fly_compiled` hands the periods between command times to the compiled kernel
+    and applies the commands due through THE command handler in between."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        from autopilot.control.params import ControlParams
+        from autopilot.core import AutopilotCore
+        from autopilot.mavlink.codec import PlantFrameDecoder
+        from sitl.link import ActuatorDecoder
+
+        self.scenario = scenario
+        self.params, self.trim, self.alpha_trim_deg = trim_scenario(scenario)
+        # resolve every entry before flying: a bad alpha offset is refused up front
+        self.plans = plan_commands(scenario, self.alpha_trim_deg)
+        self.x = np.array(self.trim.state, dtype=float)
+        self.u = np.array(self.trim.controls, dtype=float)
+        self.env = plant_environment(scenario, self.params)
+        if self.env is not None:
+            self.x = self.env.initial_state(self.x)
+        self.n_rows = n_rows_of(scenario)
+        self.data, self.wire = new_record(self.n_rows)
+        self.modes: list[str] = []
+        self.applied: list[AppliedCommand] = []
+        self.specs: list[StepSpec] = []
+        self.nav_decoder = PlantFrameDecoder()
+        self.act_decoder = ActuatorDecoder()
+        self.core = AutopilotCore(ControlParams())
+        self.plant_seq = 0
+        self.ap_seq = 0
+        self.next_plan = 0
+
+    def result(self, rows: int, completed: bool) -> SimulationResult:
+        """The record of the first ``rows`` rows."""
+        return build_result(self.scenario, dict(self.trim.summary()), self.alpha_trim_deg,
+                            self.data, self.wire, self.modes, self.applied, self.specs, rows,
+                            completed)
+
+    def _error(self, k: int, message: str) -> SimulationError:
+        return SimulationError(f"{self.scenario.name}: {message}", self.result(k, False))
+
+    def next_command_row(self) -> int:
+        """The row of the next scenario entry not yet applied (``n_rows`` if none)."""
+        if self.next_plan >= len(self.plans):
+            return self.n_rows
+        return min(step_usec(self.plans[self.next_plan][1].at_s) // CONTROL_PERIOD_USEC,
+                   self.n_rows)
+
+    def apply_due(self, k: int) -> None:
+        """Step 2 of row ``k``: the scenario entries due through THE command handler."""
+        from autopilot import commands as ac
+
+        time_usec = k * CONTROL_PERIOD_USEC
+        t_s = time_usec / 1e6
+        while (self.next_plan < len(self.plans)
+               and step_usec(self.plans[self.next_plan][1].at_s) <= time_usec):
+            i, step, alpha, cmds = self.plans[self.next_plan]
+            before = self.core.targets
+            for cmd in cmds:
+                res = ac.handle(self.core, cmd)
+                # the reason a ground station gets: a STATUSTEXT comes with refusals only
+                self.applied.append(AppliedCommand(i, t_s, repr(cmd), res.result.name,
+                                                   "" if res.accepted else res.reason))
+                if not res.accepted:
+                    raise self._error(k, f"commands[{i}] at t = {t_s:.2f} s: {cmd!r} "
+                                         f"refused ({res.result.name}): {res.reason}")
+            self.specs.extend(target_changes(step, i, t_s, alpha, before, self.core.targets))
+            self.next_plan += 1
+
+    def fly_python(self, bar: Any) -> None:
+        """Every row through :meth:`python_row`."""
+        for k in range(self.n_rows):
+            self.python_row(k)
+            bar.update(1)
+
+    def python_row(self, k: int) -> None:
+        """Control period ``k`` in Python (module docstring, steps 1-4)."""
+        from autopilot.mavlink.codec import encode_actuator_controls
+        from autopilot.nav import NavState
+        from autopilot.protocol import PLANT_COMPID, PLANT_SYSID
+        from sitl.link import MESSAGES_PER_FRAME, ActuatorFrame
+        from sitl.plant import DEFAULT_PLANT_DT_S, Y_ALT, Y_VT, plant_advance, plant_outputs
+        from sitl.sensors import plant_datagram
+
+        env, x, u, params, core = self.env, self.x, self.u, self.params, self.core
+        time_usec = k * CONTROL_PERIOD_USEC
+        t_s = time_usec / 1e6
+        y = (plant_outputs(x, u, params) if env is None
+             else plant_outputs(x, env.inputs(u), env.params))
+        why = _diverged(x, y[Y_VT], y[Y_ALT])
+        if why is not None:
+            raise self._error(k, f"flight diverged at t = {t_s:.2f} s: {why}")
+        try:
+            datagram = (plant_datagram(time_usec, x, u, params, self.plant_seq) if env is None
+                        else env.datagram(time_usec, x, u, self.plant_seq, PLANT_SYSID,
+                                          PLANT_COMPID))
+        except OverflowError as e:
+            raise self._error(k, f"flight diverged at t = {t_s:.2f} s: {e}") from None
+        self.plant_seq = (self.plant_seq + MESSAGES_PER_FRAME) & 0xFF
+        navs = [e for e in self.nav_decoder.feed(datagram) if isinstance(e, NavState)]
+        if len(navs) != 1:
+            raise self._error(k, f"plant frame at t = {t_s:.2f} s did not decode: "
+                                 f"{self.nav_decoder.stats}")
+        nav = navs[0]
+        if k == 0:
+            core.reset(nav)
+        self.apply_due(k)
+        cmd_out, diag = core.step(nav)
+        if diag.time_s != nav.time_s:  # a held command would break the 100 Hz loop
+            raise self._error(k, f"the autopilot did not run its law at t = {t_s:.2f} s "
+                                 f"(held the {diag.time_s:.2f} s command)")
+        actuator = encode_actuator_controls(nav_time_usec_of(nav), cmd_out.elevator_rad,
+                                            cmd_out.aileron_rad, cmd_out.rudder_rad,
+                                            cmd_out.throttle, self.ap_seq)
+        self.ap_seq = (self.ap_seq + 1) & 0xFF
+        frames = [e for e in self.act_decoder.feed(actuator) if isinstance(e, ActuatorFrame)]
+        if len(frames) != 1 or frames[0].time_usec != time_usec:
+            raise self._error(k, f"actuator frame at t = {t_s:.2f} s was dropped: "
+                                 f"{self.act_decoder.stats}")
+        af = frames[0]
+        row = self.data[k]
+        fill_plant_columns(row, x, u, y)
+        fill_autopilot_columns(row, t_s, diag, cmd_out)
+        if self.scenario.disturbed:
+            fill_wind_columns(row, x, np.zeros(3) if env is None else env.wind_ned_mps)
+        for j, f in enumerate(WIRE_FIELDS):
+            self.wire[k, j] = getattr(nav, f)
+        self.modes.append(diag.mode.name)
+        self.u = np.array([af.throttle, af.elevator_rad, af.aileron_rad, af.rudder_rad])
+        if k + 1 < self.n_rows:
+            self.x = (plant_advance(x, self.u, DEFAULT_PLANT_DT_S, PLANT_STEPS_PER_PERIOD,
+                                    params)
+                      if env is None else env.advance(x, self.u, PLANT_STEPS_PER_PERIOD))
+
+    def fly_compiled(self, bar: Any) -> None:
+        """Row 0 in Python, then the compiled kernel from command time to command time
+        (plain plant only: ``env`` must be None)."""
+        from gcs_tools.flight.kernel import CompiledFleet
+
+        (error,) = CompiledFleet([self]).fly(bar)
+        if error is not None:
+            raise error
 
 
 def nav_time_usec_of(nav: Any) -> int:

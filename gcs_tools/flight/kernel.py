@@ -1,0 +1,558 @@
+"""The compiled closed loop: control periods k0 .. k1 of ``simulate`` in one numba call.
+
+``fly_segment`` runs, per control period, exactly what ``gcs_tools.flight.simulate``'s
+Python loop runs through objects, on plain float arrays:
+
+1. ``plant_outputs`` and the divergence checks of ``simulate._diverged``;
+2. the sensor frame: ``sitl.sensors.frame_values`` rounded to float32 field by field as
+   ``sitl.sensors._write_datagram`` packs them (an overflow of the float32 range is the
+   datagram's ``OverflowError``), then decoded into the ``NavState`` fields as
+   ``autopilot.mavlink.codec.PlantFrameDecoder._nav`` computes them from the parsed values
+   (``quat_to_euler`` and ``air_data_airspeed_mps`` are that module's own functions, compiled);
+3. ``AutopilotCore.step``: ``autopilot.control.law.control_step`` on ``nav_to_array``'s
+   layout with the core's ``dt``, from the memory the core hands over
+   (``AutopilotCore.compiled_state``; the loop hands its last step back through
+   ``adopt_compiled_step``);
+4. the command through the wire: ``encode_actuator_controls``' normalisation and float32
+   rounding (inf for a channel beyond float32), ``sitl.link.ActuatorDecoder``'s clamping;
+5. the record row (the columns ``fill_plant_columns`` / ``fill_autopilot_columns`` write and
+   ``WIRE_FIELDS``), and two RK4 steps (``plant_advance``).
+
+Anything unusual on a row (divergence, a float32 overflow, a frame the core would not step on,
+a NaN command) stops the call with status :data:`PYTHON` *before* the row changes anything:
+the caller runs that row through the Python loop, which raises the error it raises today.
+Python also runs at command times (the call returns :data:`REACHED` after step 1-2 of the
+command row): THE command handler stays the only way targets and modes change.
+
+``fly_batch`` runs ``fly_segment`` for N aircraft in a ``prange`` (``gcs_tools.flight.batch``).
+Python's ``min``/``max`` keep the first argument on ties (``max(0.0, -0.0)`` is ``0.0``);
+:func:`_pymax`/:func:`_pymin` keep that, so signed zeros come out as in the Python loop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numba as nb
+import numpy as np
+
+from autopilot import protocol
+from autopilot.control import law
+from autopilot.core import MAX_STEP_PERIODS
+from autopilot.nav import NavState
+
+if TYPE_CHECKING:
+    from gcs_tools.flight.simulate import Flight, SimulationError
+from autopilot.mavlink import codec
+from autopilot.protocol import wire as fp
+from autopilot.units import DEG_TO_RAD
+from sitl import sensors as sn
+from sitl.plant import (
+    Y_ALPHA,
+    Y_ALT,
+    Y_BETA,
+    Y_CLIMB,
+    Y_FZ,
+    Y_MACH,
+    Y_PHI,
+    Y_PSI,
+    Y_THETA,
+    Y_VT,
+    plant_advance,
+    plant_outputs,
+)
+from sitl.units import RAD_TO_DEG
+
+REACHED = 0
+"""The command row ``k1`` is observed (steps 1-2 done, nothing else): apply its commands."""
+FINISHED = 1
+"""Every row of the record is flown."""
+PYTHON = 2
+"""Row ``k`` needs the Python loop (it raises the divergence / refusal message)."""
+
+# Decoded NavState fields (``autopilot.nav.NavState`` order; vectors flattened).
+(NV_TIME, NV_ALPHA, NV_BETA, NV_AIRSPEED, NV_PHI, NV_THETA, NV_PSI, NV_P, NV_Q, NV_R,
+ NV_NORTH, NV_EAST, NV_ALT, NV_CLIMB, NV_FX, NV_FY, NV_FZ, NV_DE, NV_DA, NV_DR, NV_LEF,
+ NV_THROTTLE, NV_POWER, NV_THRUST, NV_MACH, NV_QBAR, NV_PS, NV_U, NV_V, NV_W,
+ NV_N) = range(31)  # fmt: skip
+
+# Wire values: ``autopilot.protocol.plantparse.parse_plant``'s layout.
+_S0, _O0, _A0, _C0, _NW = 0, 13, 26, 28, 39
+_G0 = 9.80665  # the n_z column's standard gravity (gcs_tools.flight.simulate._G0)
+_F32_MAX = 3.4028234663852886e38
+_MIN_AIRSPEED_MPS = 30.0  # simulate.MIN_AIRSPEED_MPS (a test holds them equal)
+_PA_PER_HPA = fp.PA_PER_HPA
+_ZERO_C = fp.ZERO_CELSIUS_K
+_EL_LIM = fp.ELEVATOR_LIMIT_RAD
+_AIL_LIM = fp.AILERON_LIMIT_RAD
+_RUD_LIM = fp.RUDDER_LIMIT_RAD
+_CH_AIL, _CH_ELE, _CH_RUD, _CH_THR = (protocol.CH_AILERON, protocol.CH_ELEVATOR,
+                                      protocol.CH_RUDDER, protocol.CH_THROTTLE)
+_ACT_EL = _C0 + protocol.ACT_ELEVATOR_RAD
+_ACT_AIL = _C0 + protocol.ACT_AILERON_RAD
+_ACT_RUD = _C0 + protocol.ACT_RUDDER_RAD
+_ACT_LEF = _C0 + protocol.ACT_LEF_RAD
+_ACT_THR = _C0 + protocol.ACT_THROTTLE
+_ACT_POW = _C0 + protocol.ACT_POWER_PCT
+_ACT_THRUST = _C0 + protocol.ACT_THRUST_N
+_ACT_MACH = _C0 + protocol.ACT_MACH
+_ACT_QBAR = _C0 + protocol.ACT_QBAR_PA
+
+PLANT_COLUMNS: tuple[str, ...] = (
+    "t_s", "alpha_deg", "beta_deg", "phi_deg", "theta_deg", "psi_deg", "p_deg_s", "q_deg_s",
+    "r_deg_s", "airspeed_mps", "altitude_m", "climb_rate_mps", "nz_g", "elevator_deg",
+    "aileron_deg", "rudder_deg", "lef_deg", "throttle", "power_pct", "mach",
+    "elevator_cmd_deg", "aileron_cmd_deg", "rudder_cmd_deg", "throttle_cmd")
+"""The record columns :func:`fly_segment` writes itself, in the order of its ``cols``
+argument (the ``*_ref`` / lyapunov columns come as ``diag_cols``)."""
+WIRE_NAV: tuple[int, ...] = (NV_P, NV_Q, NV_R, NV_NORTH, NV_EAST, NV_ALT)
+"""The decoded fields of ``simulate.WIRE_FIELDS`` (p, q, r, north, east, altitude)."""
+
+_quat_to_euler = nb.njit(cache=True)(codec.quat_to_euler)
+_air_data_airspeed_mps = nb.njit(cache=True)(codec.air_data_airspeed_mps)
+
+
+@nb.njit(cache=True, inline="always")
+def _pymax(a, b):
+    """Python's ``max(a, b)`` on floats (the first on ties)."""
+    return b if b > a else a
+
+
+@nb.njit(cache=True, inline="always")
+def _pymin(a, b):
+    """Python's ``min(a, b)`` on floats (the first on ties)."""
+    return b if b < a else a
+
+
+@nb.njit(cache=True)
+def _diverged(x, y):
+    """``simulate._diverged`` as a flag (the message is made in Python)."""
+    for v in x:
+        if not math.isfinite(v):
+            return True
+    return y[Y_VT] < _MIN_AIRSPEED_MPS or y[Y_ALT] < 0.0
+
+
+@nb.njit(cache=True)
+def wire_values(x, u, params, w):
+    """The float32 numbers of the plant datagram (``parse_plant``'s layout) into ``w``;
+    False where ``_write_datagram`` would report a float32 overflow."""
+    v = sn.frame_values(x, u, params)
+    f = np.empty(_NW)
+    f[_S0 + 0], f[_S0 + 1], f[_S0 + 2] = v[sn.V_AX], v[sn.V_AY], v[sn.V_AZ]
+    f[_S0 + 3], f[_S0 + 4], f[_S0 + 5] = v[sn.V_P], v[sn.V_Q], v[sn.V_R]
+    f[_S0 + 6], f[_S0 + 7], f[_S0 + 8] = 0.0, 0.0, 0.0
+    f[_S0 + 9] = v[sn.V_PS] / _PA_PER_HPA
+    f[_S0 + 10] = v[sn.V_QBAR] / _PA_PER_HPA
+    f[_S0 + 11] = -v[sn.V_D]
+    f[_S0 + 12] = v[sn.V_TEMP] - _ZERO_C
+    f[_O0 + 0], f[_O0 + 1], f[_O0 + 2] = v[sn.V_N], v[sn.V_E], v[sn.V_D]
+    f[_O0 + 3], f[_O0 + 4], f[_O0 + 5], f[_O0 + 6] = (v[sn.V_Q0], v[sn.V_Q1], v[sn.V_Q2],
+                                                      v[sn.V_Q3])
+    f[_O0 + 7], f[_O0 + 8], f[_O0 + 9] = v[sn.V_U], v[sn.V_V], v[sn.V_W]
+    f[_O0 + 10], f[_O0 + 11], f[_O0 + 12] = v[sn.V_P], v[sn.V_Q], v[sn.V_R]
+    f[_A0 + 0] = v[sn.V_ALPHA] * RAD_TO_DEG
+    f[_A0 + 1] = v[sn.V_BETA] * RAD_TO_DEG
+    act = (v[sn.V_EL], v[sn.V_AIL], v[sn.V_RUD], v[sn.V_LEF], v[sn.V_THROTTLE], v[sn.V_POWER],
+           v[sn.V_THRUST], v[sn.V_MACH], v[sn.V_QBAR], v[sn.V_OOR], 0.0)
+    for k in range(11):
+        f[_C0 + k] = act[k]
+    f32 = np.empty(1, dtype=np.float32)
+    ok = True
+    for k in range(_NW):
+        f32[0] = f[k]
+        w[k] = f32[0]
+        ok &= not (np.isinf(f32[0]) and not np.isinf(f[k]))
+    return ok
+
+
+@nb.njit(cache=True)
+def decode_nav(time_usec, w, nav):
+    """The ``NavState`` fields (``NV_*``) ``PlantFrameDecoder`` makes of wire values ``w``."""
+    q0, q1, q2, q3 = w[_O0 + 3], w[_O0 + 4], w[_O0 + 5], w[_O0 + 6]
+    u, v, ww = w[_O0 + 7], w[_O0 + 8], w[_O0 + 9]
+    phi, theta, psi = _quat_to_euler(q0, q1, q2, q3)
+    nn = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
+    s = 2.0 / nn if nn > 0.0 else math.nan
+    v_down = (
+        s * (q1 * q3 - q0 * q2) * u
+        + s * (q2 * q3 + q0 * q1) * v
+        + (1.0 - s * (q1 * q1 + q2 * q2)) * ww
+    )
+    nav[NV_TIME] = time_usec / 1_000_000
+    nav[NV_ALPHA] = w[_A0] * DEG_TO_RAD
+    nav[NV_BETA] = w[_A0 + 1] * DEG_TO_RAD
+    nav[NV_AIRSPEED] = _air_data_airspeed_mps(w[_S0 + 10], w[_S0 + 9], w[_S0 + 12], u, v, ww)
+    nav[NV_PHI], nav[NV_THETA], nav[NV_PSI] = phi, theta, psi
+    nav[NV_P], nav[NV_Q], nav[NV_R] = w[_O0 + 10], w[_O0 + 11], w[_O0 + 12]
+    nav[NV_NORTH], nav[NV_EAST] = w[_O0], w[_O0 + 1]
+    nav[NV_ALT] = -w[_O0 + 2]
+    nav[NV_CLIMB] = -v_down
+    nav[NV_FX], nav[NV_FY], nav[NV_FZ] = w[_S0], w[_S0 + 1], w[_S0 + 2]
+    nav[NV_DE], nav[NV_DA], nav[NV_DR] = w[_ACT_EL], w[_ACT_AIL], w[_ACT_RUD]
+    nav[NV_LEF], nav[NV_THROTTLE], nav[NV_POWER] = w[_ACT_LEF], w[_ACT_THR], w[_ACT_POW]
+    nav[NV_THRUST], nav[NV_MACH], nav[NV_QBAR] = w[_ACT_THRUST], w[_ACT_MACH], w[_ACT_QBAR]
+    nav[NV_PS] = w[_S0 + 9] * _PA_PER_HPA
+    nav[NV_U], nav[NV_V], nav[NV_W] = u, v, ww
+
+
+@nb.njit(cache=True)
+def law_nav(nav, a):
+    """``autopilot.core.nav_to_array`` of the decoded fields ``nav`` into ``a``."""
+    a[law.N_ALPHA], a[law.N_BETA], a[law.N_V] = nav[NV_ALPHA], nav[NV_BETA], nav[NV_AIRSPEED]
+    a[law.N_PHI], a[law.N_THETA], a[law.N_PSI] = nav[NV_PHI], nav[NV_THETA], nav[NV_PSI]
+    a[law.N_P], a[law.N_Q], a[law.N_R] = nav[NV_P], nav[NV_Q], nav[NV_R]
+    a[law.N_ALT], a[law.N_HDOT] = nav[NV_ALT], nav[NV_CLIMB]
+    a[law.N_FX], a[law.N_FY], a[law.N_FZ] = nav[NV_FX], nav[NV_FY], nav[NV_FZ]
+    a[law.N_DE], a[law.N_DA], a[law.N_DR] = nav[NV_DE], nav[NV_DA], nav[NV_DR]
+    a[law.N_THR], a[law.N_POWER], a[law.N_TIME] = (nav[NV_THROTTLE], nav[NV_POWER],
+                                                   nav[NV_TIME])
+
+
+@nb.njit(cache=True)
+def wire_command(out, u_next):
+    """HIL_ACTUATOR_CONTROLS of the law output ``out`` through ``encode_actuator_controls``
+    and ``ActuatorDecoder``: the controls the plant applies into ``u_next`` (throttle,
+    elevator, aileron, rudder); False for a frame the decoder drops (NaN)."""
+    c = np.empty(4)
+    c[_CH_AIL] = out[law.O_DA] / _AIL_LIM
+    c[_CH_ELE] = out[law.O_DE] / _EL_LIM
+    c[_CH_RUD] = out[law.O_DR] / _RUD_LIM
+    c[_CH_THR] = out[law.O_THR]
+    f32 = np.empty(1, dtype=np.float32)
+    overflow = False
+    for j in range(4):
+        f32[0] = c[j]
+        overflow |= np.isinf(f32[0]) and not np.isinf(c[j])
+    for j in range(4):
+        if overflow and abs(c[j]) > _F32_MAX:  # pymavlink refuses: the channel goes as inf
+            c[j] = math.copysign(math.inf, c[j])
+        f32[0] = c[j]
+        c[j] = f32[0]
+    ail, ele, rud, thr = c[_CH_AIL], c[_CH_ELE], c[_CH_RUD], c[_CH_THR]
+    if ail != ail or ele != ele or rud != rud or thr != thr:
+        return False
+    if not (-1.0 <= ail <= 1.0 and -1.0 <= ele <= 1.0 and -1.0 <= rud <= 1.0
+            and 0.0 <= thr <= 1.0):
+        ail = _pymin(1.0, _pymax(-1.0, ail))
+        ele = _pymin(1.0, _pymax(-1.0, ele))
+        rud = _pymin(1.0, _pymax(-1.0, rud))
+        thr = _pymin(1.0, _pymax(0.0, thr))
+    u_next[0] = thr
+    u_next[1] = ele * _EL_LIM
+    u_next[2] = ail * _AIL_LIM
+    u_next[3] = rud * _RUD_LIM
+    return True
+
+
+@nb.njit(cache=True)
+def _record(row, cols, x, u, y, nav, out, diag_cols, diag_idx, diag_scale):
+    """The columns ``fill_plant_columns`` and ``fill_autopilot_columns`` write."""
+    vals = (nav[NV_TIME], y[Y_ALPHA] * RAD_TO_DEG, y[Y_BETA] * RAD_TO_DEG,
+            y[Y_PHI] * RAD_TO_DEG, y[Y_THETA] * RAD_TO_DEG, y[Y_PSI] * RAD_TO_DEG,
+            x[10] * RAD_TO_DEG, x[11] * RAD_TO_DEG, x[12] * RAD_TO_DEG, y[Y_VT], y[Y_ALT],
+            y[Y_CLIMB], -y[Y_FZ] / _G0, x[14] * RAD_TO_DEG, x[15] * RAD_TO_DEG,
+            x[16] * RAD_TO_DEG, x[17] * RAD_TO_DEG, _pymin(_pymax(u[0], 0.0), 1.0), x[13],
+            y[Y_MACH], out[law.O_DE] * RAD_TO_DEG, out[law.O_DA] * RAD_TO_DEG,
+            out[law.O_DR] * RAD_TO_DEG, out[law.O_THR])
+    for j in range(len(vals)):
+        row[cols[j]] = vals[j]
+    for j in range(diag_cols.size):
+        row[diag_cols[j]] = out[diag_idx[j]] * diag_scale[j]
+
+
+@nb.njit(cache=True)
+def _observe(k, period_usec, x, u, params, y, w, nav):
+    """Steps 1-2 of row ``k``: outputs, divergence, the frame as decoded; False: Python."""
+    y[:] = plant_outputs(x, u, params)
+    if _diverged(x, y):
+        return False
+    if not wire_values(x, u, params, w):
+        return False
+    decode_nav(k * period_usec, w, nav)
+    return True
+
+
+@nb.njit(cache=True)
+def _control(P, coef, ac, eng, mem, tgt, period, clock, nav, a, out):
+    """``AutopilotCore.step`` on the decoded frame: ``(ok, memory after)``, the output in
+    ``out``; not ok where the core would reset or hold (Python then). ``clock`` = [last step
+    time (NaN: none), next control instant, 1 if a command was given]."""
+    t = nav[NV_TIME]
+    last = clock[0]
+    if last == last and t < last:
+        return False, mem  # a plant restart: the core resets
+    if clock[2] > 0.5 and t < clock[1] - 1e-9 * period:
+        return False, mem  # the core would hold the last command
+    law_nav(nav, a)
+    for v in a:
+        if not math.isfinite(v):
+            return False, mem
+    dt = period if last != last else t - last
+    dt = _pymin(_pymax(dt, 0.0), MAX_STEP_PERIODS * period)
+    mem_next, o = law.control_step(P, coef, ac, eng, mem, a, tgt, dt)
+    out[:] = o
+    return True, mem_next
+
+
+@nb.njit(cache=True)
+def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, params, x, u,
+                P, coef, ac, eng, mem, tgt, clock, y, nav, last_nav, out, data, wire, states,
+                cols, diag_cols, diag_idx, diag_scale):
+    """Fly rows ``k`` .. ``k_end`` (see the module docstring); returns ``(row, status)``.
+
+    In/out: ``x`` (plant state), ``u`` (controls applied), ``mem`` (controller memory),
+    ``clock`` (see :func:`_control`), ``y``/``nav`` (outputs and decoded frame of the row
+    observed last: ``observed`` says row ``k`` already is), ``last_nav``/``out`` (decoded
+    frame and law output of the last law step), ``data``/``wire`` (record rows), ``states``
+    (the true state per row when it has rows: the wind columns are filled in Python).
+    ``tgt`` and ``P`` are the core's and do not change within a call."""
+    w = np.empty(_NW)
+    a = np.empty(law.N_N)
+    o = np.empty(law.O_N)
+    u_next = np.empty(4)
+    period = clock[3]
+    while k < n_rows:
+        if not observed and not _observe(k, period_usec, x, u, params, y, w, nav):
+            return k, PYTHON
+        if k == k_end:
+            return k, REACHED
+        observed = False
+        ok, mem_next = _control(P, coef, ac, eng, mem, tgt, period, clock, nav, a, o)
+        if not ok or not wire_command(o, u_next):
+            return k, PYTHON
+        # the row is good: commit
+        mem[:] = mem_next
+        out[:] = o
+        last_nav[:] = nav
+        clock[0] = nav[NV_TIME]
+        clock[1] = nav[NV_TIME] + period
+        clock[2] = 1.0
+        _record(data[k], cols, x, u, y, nav, o, diag_cols, diag_idx, diag_scale)
+        for j in range(len(WIRE_NAV)):
+            wire[k, j] = nav[WIRE_NAV[j]]
+        if states.shape[0] > 0:
+            states[k] = x
+        u[:] = u_next
+        if k + 1 < n_rows:
+            x[:] = plant_advance(x, u, plant_dt, plant_steps, params)
+        k += 1
+    return k, FINISHED
+
+
+def nav_state(nav: np.ndarray) -> NavState:
+    """The ``NavState`` of decoded fields ``nav`` (``NV_*``), as the decoder builds it."""
+    v = nav.tolist()
+    return NavState(
+        time_s=v[NV_TIME], alpha_rad=v[NV_ALPHA], beta_rad=v[NV_BETA],
+        airspeed_mps=v[NV_AIRSPEED], phi_rad=v[NV_PHI], theta_rad=v[NV_THETA],
+        psi_rad=v[NV_PSI], p_rps=v[NV_P], q_rps=v[NV_Q], r_rps=v[NV_R], north_m=v[NV_NORTH],
+        east_m=v[NV_EAST], altitude_m=v[NV_ALT], climb_rate_mps=v[NV_CLIMB],
+        specific_force_b_mps2=(v[NV_FX], v[NV_FY], v[NV_FZ]), elevator_rad=v[NV_DE],
+        aileron_rad=v[NV_DA], rudder_rad=v[NV_DR], lef_rad=v[NV_LEF],
+        throttle=v[NV_THROTTLE], power_pct=v[NV_POWER], thrust_n=v[NV_THRUST],
+        mach=v[NV_MACH], qbar_pa=v[NV_QBAR], static_pressure_pa=v[NV_PS],
+        velocity_b_mps=(v[NV_U], v[NV_V], v[NV_W]))
+
+
+def record_maps() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(cols, diag_cols, diag_idx, diag_scale)`` of :func:`fly_segment` for the record of
+    ``gcs_tools.flight.simulate`` (its numeric column order)."""
+    from autopilot.core import diagnostic_output_index
+    from gcs_tools.flight import simulate as sim
+
+    col = sim._COL
+    cols = np.array([col[c] for c in PLANT_COLUMNS], dtype=np.int64)
+    diag_cols = np.array([j for j, _, _ in sim._DIAG_COLUMNS], dtype=np.int64)
+    diag_idx = np.array([diagnostic_output_index(n) for _, n, _ in sim._DIAG_COLUMNS],
+                        dtype=np.int64)
+    diag_scale = np.array([s for _, _, s in sim._DIAG_COLUMNS], dtype=float)
+    return cols, diag_cols, diag_idx, diag_scale
+
+
+@nb.njit(cache=True, parallel=True)
+def fly_batch(which, ks, k_ends, n_rows, observed, row0, srow0, period_usec, plant_dt,
+              plant_steps, params, xs, us, P, coef, ac, eng, mems, tgts, clocks, ys, navs,
+              last_navs, outs, data, wire, states, cols, diag_cols, diag_idx, diag_scale,
+              k_stop, status):
+    """:func:`fly_segment` for the aircraft ``which`` in parallel (one row of every 2-D
+    argument per aircraft; aircraft i's record rows are ``data[row0[i]:row0[i] +
+    n_rows[i]]``, its state rows ``states[srow0[i]:srow0[i + 1]]``). Results in ``k_stop``
+    and ``status``."""
+    for j in nb.prange(which.size):
+        i = which[j]
+        r0 = row0[i]
+        n = n_rows[i]
+        kk, st = fly_segment(
+            ks[i], k_ends[i], n, observed[i] != 0, period_usec, plant_dt, plant_steps,
+            params[i], xs[i], us[i], P[i], coef[i], ac[i], eng[i], mems[i], tgts[i], clocks[i],
+            ys[i], navs[i], last_navs[i], outs[i], data[r0:r0 + n], wire[r0:r0 + n],
+            states[srow0[i]:srow0[i + 1]], cols, diag_cols, diag_idx, diag_scale)
+        k_stop[i] = kk
+        status[i] = st
+
+
+class CompiledFleet:
+    """N ``gcs_tools.flight.simulate.Flight`` s (plain plant: no active environment) flown
+    together: one :func:`fly_batch` call per command time of any of them, THE command
+    handler of each in between (``Flight.apply_due``), and ``Flight.python_row`` for row 0
+    and any row the kernel hands back. Each flight's record becomes a view of one flat
+    array; the results are those of ``simulate`` of each, bit for bit."""
+
+    def __init__(self, flights: Sequence[Flight]) -> None:
+        from gcs_tools.flight.simulate import (
+            CONTROL_PERIOD_USEC,
+            PLANT_STEPS_PER_PERIOD,
+            new_record,
+        )
+        from sitl.plant import DEFAULT_PLANT_DT_S, N_OUTPUTS
+        from sitl.state import N_STATE
+
+        self.flights = list(flights)
+        if any(f.env is not None for f in self.flights):
+            raise ValueError("CompiledFleet flies the plain plant only (env must be None)")
+        n = len(self.flights)
+        self.n_rows = np.array([f.n_rows for f in self.flights], dtype=np.int64)
+        self.row0 = np.concatenate([[0], np.cumsum(self.n_rows)]).astype(np.int64)
+        srows = np.array([f.n_rows if f.scenario.disturbed else 0 for f in self.flights])
+        self.srow0 = np.concatenate([[0], np.cumsum(srows)]).astype(np.int64)
+        self.data, self.wire = new_record(int(self.row0[-1]))
+        self.states = np.full((int(self.srow0[-1]), N_STATE), math.nan)
+        for i, f in enumerate(self.flights):
+            r0, r1 = self.row0[i], self.row0[i + 1]
+            f.data, f.wire = self.data[r0:r1], self.wire[r0:r1]
+        width = max((f.params.size for f in self.flights), default=1)
+        self.params = np.zeros((n, width))  # zero padding: the plant indexes by offsets
+        for i, f in enumerate(self.flights):
+            self.params[i, :f.params.size] = f.params
+        self.period_usec = CONTROL_PERIOD_USEC
+        self.plant_dt_s = DEFAULT_PLANT_DT_S
+        self.plant_steps = PLANT_STEPS_PER_PERIOD
+        self.xs = np.zeros((n, N_STATE))
+        self.us = np.zeros((n, 4))
+        self.ys = np.zeros((n, N_OUTPUTS))
+        self.navs = np.zeros((n, NV_N))
+        self.last_navs = np.zeros((n, NV_N))
+        self.outs = np.zeros((n, law.O_N))
+        self.clocks = np.zeros((n, 4))
+        self.ks = np.zeros(n, dtype=np.int64)
+        self.observed = np.zeros(n, dtype=np.int64)
+        self.maps = record_maps()
+        self.errors: list[SimulationError | None] = [None] * n
+        self.done = np.zeros(n, dtype=bool)
+
+    def fly(self, bar: Any = None) -> list[SimulationError | None]:
+        """Fly every flight to its end or its error (``None`` where it completed);
+        ``bar.update(rows)`` as rows are flown."""
+        from gcs_tools.flight.simulate import SimulationError
+
+        for i, f in enumerate(self.flights):
+            try:
+                f.python_row(0)
+                self.ks[i] = 1
+            except SimulationError as e:
+                self._stop(i, e)
+            if bar is not None:
+                bar.update(1)
+            if self.ks[i] >= f.n_rows:
+                self.done[i] = True
+        while not self.done.all():
+            which = [int(i) for i in np.flatnonzero(~self.done)]
+            k_ends = np.zeros_like(self.ks)
+            # the next command row of any aircraft: all fly there together
+            t_next = min(max(self.flights[i].next_command_row(), int(self.ks[i]))
+                         for i in which)
+            for i in which:
+                k_ends[i] = max(t_next, int(self.ks[i]))
+            k_stop, status = self._call(np.array(which, dtype=np.int64), k_ends)
+            for i in which:
+                self._continue(i, int(k_stop[i]), int(status[i]), bar)
+        return self.errors
+
+    def _stop(self, i: int, error: SimulationError) -> None:
+        self.errors[i] = error
+        self.done[i] = True
+
+    def _call(self, which: np.ndarray, k_ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.flights)
+        P, coef, ac, eng, mems, tgts = [], [], [], [], [], []
+        for i, f in enumerate(self.flights):
+            if self.done[i]:
+                st = None
+            else:
+                st = f.core.compiled_state()
+                self.xs[i] = f.x
+                self.us[i] = f.u
+                self.clocks[i] = (st.last_time_s, st.next_time_s,
+                                  1.0 if st.has_command else 0.0, st.period_s)
+            P.append(None if st is None else st.law_params)
+            coef.append(None if st is None else st.coefficients)
+            ac.append(None if st is None else st.constants)
+            eng.append(None if st is None else st.engine)
+            mems.append(None if st is None else st.memory)
+            tgts.append(None if st is None else st.targets)
+        self._law = tuple(_stack(a) for a in (P, coef, ac, eng, mems, tgts))
+        P2, coef2, ac2, eng2, mems2, tgts2 = self._law
+        k_stop = np.zeros(n, dtype=np.int64)
+        status = np.zeros(n, dtype=np.int64)
+        cols, diag_cols, diag_idx, diag_scale = self.maps
+        fly_batch(which.astype(np.int64), self.ks, k_ends, self.n_rows, self.observed,
+                  self.row0, self.srow0, self.period_usec, self.plant_dt_s, self.plant_steps,
+                  self.params, self.xs, self.us, P2, coef2, ac2, eng2, mems2, tgts2,
+                  self.clocks, self.ys, self.navs, self.last_navs, self.outs, self.data,
+                  self.wire, self.states, cols, diag_cols, diag_idx, diag_scale, k_stop,
+                  status)
+        return k_stop, status
+
+    def _continue(self, i: int, k_stop: int, status: int, bar: Any) -> None:
+        """Hand aircraft ``i``'s rows back to its Flight, then Python's part of the row."""
+        from gcs_tools.flight.simulate import SimulationError, fill_wind_columns
+        from sitl.link import MESSAGES_PER_FRAME
+
+        f = self.flights[i]
+        k = int(self.ks[i])
+        f.x = self.xs[i].copy()
+        f.u = self.us[i].copy()
+        if k_stop > k:  # rows k .. k_stop - 1 flown by the kernel
+            n = k_stop - k
+            f.core.adopt_compiled_step(self._law[4][i], nav_state(self.last_navs[i]),
+                                       self.outs[i])
+            f.modes.extend([f.core.targets.mode.name] * n)
+            if f.scenario.disturbed:
+                still = np.zeros(3)
+                s0 = self.srow0[i]
+                for j in range(k, k_stop):
+                    fill_wind_columns(f.data[j], self.states[s0 + j], still)
+            f.plant_seq = (f.plant_seq + MESSAGES_PER_FRAME * n) & 0xFF
+            f.ap_seq = (f.ap_seq + n) & 0xFF
+            if bar is not None:
+                bar.update(n)
+        try:
+            if status == REACHED:
+                f.apply_due(k_stop)
+                self.ks[i], self.observed[i] = k_stop, 1
+            elif status == PYTHON:
+                self.observed[i] = 0
+                f.python_row(k_stop)  # raises the Python loop's error (or flies the row)
+                self.ks[i] = k_stop + 1
+                if bar is not None:
+                    bar.update(1)
+            else:
+                self.ks[i] = f.n_rows
+        except SimulationError as e:
+            self._stop(i, e)
+            return
+        if self.ks[i] >= f.n_rows:
+            self.done[i] = True
+
+
+def _stack(arrays: list[np.ndarray | None]) -> np.ndarray:
+    """Rows of one array per aircraft (zeros for the finished ones)."""
+    shape = next(a.shape for a in arrays if a is not None)
+    out = np.zeros((len(arrays), *shape))
+    for i, a in enumerate(arrays):
+        if a is not None:
+            out[i] = a
+    return out
