@@ -20,8 +20,8 @@ from gcs_tools.flight import simulate as sim
 from gcs_tools.flight.batch import fly_many
 from gcs_tools.flight.scenario import Scenario, parse_scenario
 from sitl.link import ActuatorDecoder, ActuatorFrame
-from sitl.plant import build_params
-from sitl.sensors import plant_datagram
+from sitl.plant import build_params, plant_outputs
+from sitl.sensors import frame_values, plant_datagram
 from sitl.trim import TrimTarget, trim
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -152,7 +152,9 @@ def test_wire_emulation_is_the_codec() -> None:
         x[10:13] = rng.normal(0.0, 2.0, 3)
         x[13:18] += rng.normal(0.0, 0.1, 5)
         t_usec = 10_000 * i
-        assert kn.wire_values(x, u0, params, w)
+        y = plant_outputs(x, u0, params)
+        assert same_floats(kn.frame_values_of(x, u0, y), frame_values(x, u0, params))
+        assert kn.wire_values(x, u0, y, w)
         kn.decode_nav(t_usec, w, nav)
         (ref,) = [e for e in decoder.feed(plant_datagram(t_usec, x, u0, params, i & 0xFF))
                   if isinstance(e, NavState)]
@@ -161,7 +163,7 @@ def test_wire_emulation_is_the_codec() -> None:
     x[0] = 1e39  # beyond float32: the datagram overflows, the kernel says so
     with pytest.raises(OverflowError):
         plant_datagram(0, x, u0, params, 0)
-    assert not kn.wire_values(x, u0, params, w)
+    assert not kn.wire_values(x, u0, plant_outputs(x, u0, params), w)
 
 
 @pytest.mark.parametrize("command", [

@@ -41,29 +41,36 @@ import numpy as np
 from autopilot import protocol
 from autopilot.control import law
 from autopilot.core import MAX_STEP_PERIODS
-from autopilot.nav import NavState
-
-if TYPE_CHECKING:
-    from gcs_tools.flight.simulate import Flight, SimulationError
 from autopilot.mavlink import codec
+from autopilot.nav import NavState
 from autopilot.protocol import wire as fp
 from autopilot.units import DEG_TO_RAD
 from sitl import sensors as sn
 from sitl.plant import (
+    Y_AERO_OOR,
     Y_ALPHA,
     Y_ALT,
     Y_BETA,
     Y_CLIMB,
+    Y_FX,
+    Y_FY,
     Y_FZ,
     Y_MACH,
     Y_PHI,
+    Y_PS,
     Y_PSI,
+    Y_QBAR,
+    Y_TEMP,
     Y_THETA,
+    Y_THRUST,
     Y_VT,
     plant_advance,
     plant_outputs,
 )
 from sitl.units import RAD_TO_DEG
+
+if TYPE_CHECKING:
+    from gcs_tools.flight.simulate import Flight, SimulationError
 
 REACHED = 0
 """The command row ``k1`` is observed (steps 1-2 done, nothing else): apply its commands."""
@@ -136,10 +143,31 @@ def _diverged(x, y):
 
 
 @nb.njit(cache=True)
-def wire_values(x, u, params, w):
-    """The float32 numbers of the plant datagram (``parse_plant``'s layout) into ``w``;
-    False where ``_write_datagram`` would report a float32 overflow."""
-    v = sn.frame_values(x, u, params)
+def frame_values_of(x, u, y):
+    """``sitl.sensors.frame_values(x, u, params)`` from ``y = plant_outputs(x, u, params)``
+    (the loop has ``y`` already; a test holds the two equal)."""
+    v = np.empty(sn.N_VALUES)
+    v[sn.V_N], v[sn.V_E], v[sn.V_D] = x[0], x[1], x[2]
+    v[sn.V_U], v[sn.V_V], v[sn.V_W] = x[3], x[4], x[5]
+    n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+    v[sn.V_Q0], v[sn.V_Q1], v[sn.V_Q2], v[sn.V_Q3] = x[6] / n, x[7] / n, x[8] / n, x[9] / n
+    v[sn.V_P], v[sn.V_Q], v[sn.V_R] = x[10], x[11], x[12]
+    v[sn.V_AX], v[sn.V_AY], v[sn.V_AZ] = y[Y_FX], y[Y_FY], y[Y_FZ]
+    v[sn.V_ALPHA], v[sn.V_BETA] = y[Y_ALPHA], y[Y_BETA]
+    v[sn.V_PS], v[sn.V_QBAR], v[sn.V_TEMP] = y[Y_PS], y[Y_QBAR], y[Y_TEMP]
+    v[sn.V_EL], v[sn.V_AIL], v[sn.V_RUD], v[sn.V_LEF] = x[14], x[15], x[16], x[17]
+    v[sn.V_THROTTLE] = min(max(u[0], 0.0), 1.0)
+    v[sn.V_POWER], v[sn.V_THRUST], v[sn.V_MACH] = x[13], y[Y_THRUST], y[Y_MACH]
+    v[sn.V_OOR] = 1.0 if y[Y_AERO_OOR] > 0.0 else 0.0
+    return v
+
+
+@nb.njit(cache=True)
+def wire_values(x, u, y, w):
+    """The float32 numbers of the plant datagram (``parse_plant``'s layout) of state ``x``
+    under controls ``u`` with outputs ``y`` into ``w``; False where ``_write_datagram``
+    would report a float32 overflow."""
+    v = frame_values_of(x, u, y)
     f = np.empty(_NW)
     f[_S0 + 0], f[_S0 + 1], f[_S0 + 2] = v[sn.V_AX], v[sn.V_AY], v[sn.V_AZ]
     f[_S0 + 3], f[_S0 + 4], f[_S0 + 5] = v[sn.V_P], v[sn.V_Q], v[sn.V_R]
@@ -269,7 +297,7 @@ def _observe(k, period_usec, x, u, params, y, w, nav):
     y[:] = plant_outputs(x, u, params)
     if _diverged(x, y):
         return False
-    if not wire_values(x, u, params, w):
+    if not wire_values(x, u, y, w):
         return False
     decode_nav(k * period_usec, w, nav)
     return True

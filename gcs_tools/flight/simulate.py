@@ -21,7 +21,6 @@ the laws track). Metric definitions: :mod:`gcs_tools.flight.metrics`.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import sys
@@ -550,17 +549,20 @@ def _json_clean(o: Any) -> Any:
 
 def write_csv(result: SimulationResult, path: Path) -> None:
     """``timeseries.csv``: one row per control step, floats in shortest round-trip form
-    (:data:`DISTURBED_COLUMNS` appended when the scenario is disturbed)."""
+    (:data:`DISTURBED_COLUMNS` appended when the scenario is disturbed).
+
+    The bytes of ``csv.writer`` (comma, ``\\n``; no field needs quoting: floats and mode
+    names), made faster: a list's ``repr`` is the ``repr`` of each float, formatted in C
+    (a third of the time of a ``repr`` call per value)."""
     header = COLUMNS + (DISTURBED_COLUMNS if result.scenario.disturbed else ())
-    cols = [result.columns[c].tolist() for c in header if c != "mode"]
+    rows = result.rows
+    cols: list[list[str]] = [
+        repr(result.columns[c][:rows].tolist())[1:-1].split(", ") if rows else []
+        for c in header if c != "mode"]
+    cols.insert(COLUMNS.index("mode"), list(result.modes[:rows]))
     with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(header)
-        mode_at = COLUMNS.index("mode")
-        for k in range(result.rows):
-            row = [repr(col[k]) for col in cols]
-            row.insert(mode_at, result.modes[k])
-            w.writerow(row)
+        f.write(",".join(header) + "\n")
+        f.writelines(",".join(r) + "\n" for r in zip(*cols, strict=True))
 
 
 def write_outputs(result: SimulationResult, out_dir: str | Path, figures: bool = True) -> Path:
