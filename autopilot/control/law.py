@@ -39,8 +39,11 @@ from autopilot.control.backstepping import (
     design_x1,
     design_x2,
     moment_bias_step,
+    solve3,
 )
-from autopilot.control.lyapunov import lyapunov_model_rates
+from autopilot.control.lqr import lqr_law, lqr_schedule
+from autopilot.control.lyapunov import lyapunov_model_rates, lyapunov_values
+from autopilot.control.ndi import ndi_law
 from autopilot.control.outer import altitude_law, heading_to_bank, nz_to_alpha, velocity_law
 from autopilot.control.param_layout import (
     P_AIRSPEED_MAX_MPS,
@@ -60,6 +63,7 @@ from autopilot.control.param_layout import (
     P_BIAS_TAU_S,
     P_CLIMB_RATE_MAX_MPS,
     P_CONTROL_RATE_HZ,
+    P_CTRL_LAW,
     P_HEADING_GAIN,
     P_HEDGE_ALPHA,
     P_HEDGE_SPEED,
@@ -72,10 +76,14 @@ from autopilot.control.param_layout import (
     P_K_H,
     P_K_V,
     P_KI_ALPHA,
+    P_LQR_INTEGRAL_LIMIT_RAD_S,
     P_MISSION_BANK_MAX_RAD,
     P_MODE_TRANSFER_TAU_S,
     P_MOMENT_BIAS_GAIN,
     P_MOMENT_BIAS_TAU_S,
+    P_N,
+    P_NDI_K_FAST,
+    P_NDI_K_SLOW,
     P_NZ_MAX_G,
     P_NZ_MIN_G,
     P_NZ_OMEGA,
@@ -146,7 +154,9 @@ M_D2 = 35  # 35..37 angular-acceleration (moment) bias estimate d2 (p, q, r) [ra
 M_X2PREV = 38  # 38..40 body rates of the frame that last updated d2 [rad/s]
 M_A2PREV = 41  # 41..43 on-board model x2_dot at that frame (measured surfaces) [rad/s^2]
 M_TPREV = 44  # time stamp of that frame [s]
-M_N = 45
+M_LAW = 45  # inner law that computed the last step (P_CTRL_LAW; a change is a hand-over)
+M_XI = 46  # 46..48 PI-LQR integrators [rad s] (autopilot.control.lqr)
+M_N = 49
 
 # Output vector.
 O_DE, O_DA, O_DR, O_THR = 0, 1, 2, 3
@@ -179,6 +189,11 @@ MOMENT_BIAS_MAX_GAP_PERIODS = 10.0
 quotient would not be the acceleration at the present state); the estimate is re-anchored."""
 MOMENT_BIAS_MIN_DT_S = 1e-7
 """Frames closer than this [s] (the same frame seen twice) do not update d2."""
+
+# Inner laws (P_CTRL_LAW; = autopilot.control.params.CTRL_LAW_*).
+LAW_BACKSTEPPING = 0
+LAW_LQR = 1
+LAW_NDI = 2
 
 # Which surface serves which x1 axis (alpha: elevator, beta: rudder, phi: aileron).
 _AXIS_SURFACE = (0, 2, 1)
@@ -518,6 +533,63 @@ def _integrate(P, mem, dt, chi, gate, z1):
 
 
 @njit(cache=True)
+def _selected_law(P):
+    """The inner law P selects (backstepping if the LQR's gain table is missing)."""
+    law_id = int(P[P_CTRL_LAW])
+    if law_id == LAW_LQR and P.size <= P_N + 2:
+        return LAW_BACKSTEPPING
+    return law_id
+
+
+@njit(cache=True)
+def _baseline_law(P, c, ac, mem, nav, dt, law_id, x1, x2, chi, gate, x1d, x1d_dot, x1d_ddot,
+                  ki, v, rho, thrust, u0, bias, d2):
+    """Steps 5-6 with a baseline law (or the first backstepping step after one): the law's
+    command and its integrators (in place). A change of law is a hand-over at this step:
+    the PI-LQR's integrators are back-calculated so that its first command is the last
+    command (``u_noint - Ki xi = u_des(k-1)``: the classic bumpless transfer of a PI law);
+    the backstepping and NDI laws, whose command at a steady state is the measured surfaces
+    through the moment bias estimate, share the integrators ``chi`` (the same integral of
+    z1 in the same x1 loop) and start them from zero after the LQR. Returns ``(u, z1, z2,
+    x2d, chi, v1, v2)``, ``x2d`` the law's rate reference."""
+    switched = int(mem[M_LAW]) != law_id
+    if switched and int(mem[M_LAW]) == LAW_LQR:
+        for i in range(3):
+            mem[M_CHI + i] = 0.0
+            chi[i] = 0.0
+    mem[M_LAW] = law_id
+    theta = nav[N_THETA]
+    if law_id == LAW_LQR:
+        blk = lqr_schedule(P[P_N:], nav[N_ALT], 0.5 * rho * v * v)
+        xi = mem[M_XI:M_XI + 3].copy()
+        u, u_noint, k_i, z1, z2, x2d = lqr_law(blk, x1, x2, x1d, x1d_dot, x1d_ddot, xi)
+        lim = P[P_LQR_INTEGRAL_LIMIT_RAD_S]
+        if switched:
+            xi = solve3(k_i, u_noint - mem[M_UDES:M_UDES + 3])
+            for i in range(3):
+                xi[i] = min(max(xi[i], -lim), lim)
+            for i in range(3):
+                u[i] = u_noint[i] - (k_i[i, 0] * xi[0] + k_i[i, 1] * xi[1]
+                                     + k_i[i, 2] * xi[2])
+        for i in range(3):
+            mem[M_XI + i] = min(max(xi[i] + dt * gate[i] * z1[i], -lim), lim)
+        chi_out = mem[M_XI:M_XI + 3]
+        v1, v2 = lyapunov_values(z1, z2, xi, np.zeros(3))
+        return u, z1, z2, x2d, chi_out, v1, v2
+    if law_id == LAW_NDI:
+        u, z1, z2, x2d, _, _ = ndi_law(c, ac, x1, x2, theta, chi, x1d, x1d_dot, x1d_ddot,
+                                       P[P_NDI_K_SLOW], P[P_NDI_K_FAST], ki, v, rho, thrust,
+                                       u0, bias, d2)
+    else:
+        u, z1, z2, x2d, _, _, _, _, _, _, _, _, _ = backstepping_law(
+            c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot, x1d_ddot, P[P_K1], P[P_K2], ki, v,
+            rho, thrust, u0, bias, d2, P[P_X2D_DOT_STEP_S])
+    _integrate(P, mem, dt, chi, gate, z1)
+    v1, v2 = lyapunov_values(z1, z2, chi, ki)
+    return u, z1, z2, x2d, mem[M_CHI:M_CHI + 3], v1, v2
+
+
+@njit(cache=True)
 def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     """One control step; returns ``(mem_next, out)`` (layouts ``M_*``, ``O_*``). The numbered
     steps are those of the module docstring."""
@@ -551,22 +623,32 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     hedge = _hedge(P, mem, u0, g1, g2)
     x1d, x1d_dot, x1d_ddot = _x1_references(P, mem, nav, dt, nsub,
                                             (alpha_cmd, beta_cmd, phi_cmd), hedge, f1, g1, x2)
-    # 5. integrator gates, then the backstepping law
+    # 5. integrator gates, then the inner law (backstepping unless CTRL_LAW selects a baseline)
     ki = np.array((P[P_KI_ALPHA], P[P_KI_ALPHA + 1], P[P_KI_ALPHA + 2]))
     chi = mem[M_CHI:M_CHI + 3].copy()
     gate = _integrator_gates(P, mem, x1, x1d)
-    (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
-     v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot, x1d_ddot, P[P_K1],
-                                P[P_K2], ki, v, rho, thrust, u0, bias, d2, P[P_X2D_DOT_STEP_S])
-    u_cmd = _clip_surfaces(ac, mem, u)
-    # 6. integrators
-    chi_dot = _integrate(P, mem, dt, chi, gate, z1)
+    law_id = _selected_law(P)
+    if law_id != LAW_BACKSTEPPING or mem[M_LAW] != LAW_BACKSTEPPING:
+        u, z1, z2, x2d, chi_out, v1, v2 = _baseline_law(
+            P, c, ac, mem, nav, dt, law_id, x1, x2, chi, gate, x1d, x1d_dot, x1d_ddot, ki, v,
+            rho, thrust, u0, bias, d2)
+        u_cmd = _clip_surfaces(ac, mem, u)
+        v1_dot = v2_dot = v1m = v2m = math.nan  # no Lyapunov function is designed
+    else:
+        (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
+         v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot, x1d_ddot,
+                                    P[P_K1], P[P_K2], ki, v, rho, thrust, u0, bias, d2,
+                                    P[P_X2D_DOT_STEP_S])
+        u_cmd = _clip_surfaces(ac, mem, u)
+        # 6. integrators
+        chi_dot = _integrate(P, mem, dt, chi, gate, z1)
+        chi_out = mem[M_CHI:M_CHI + 3]
 
-    # Lyapunov rates along the model (with the moment bias d2 it cancels) with the surfaces
-    # where they are (not where commanded)
-    z1_dot = x1_dot - x1d_dot
-    z2_dot = f2b + d2 - x2d_dot
-    v1m, v2m = lyapunov_model_rates(z1, z2, chi, chi_dot, ki, z1_dot, z2_dot)
+        # Lyapunov rates along the model (with the moment bias d2 it cancels) with the
+        # surfaces where they are (not where commanded)
+        z1_dot = x1_dot - x1d_dot
+        z2_dot = f2b + d2 - x2d_dot
+        v1m, v2m = lyapunov_model_rates(z1, z2, chi, chi_dot, ki, z1_dot, z2_dot)
 
     out[O_DE] = u_cmd[0]
     out[O_DA] = u_cmd[1]
@@ -586,7 +668,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
         out[O_Z1 + i] = z1[i]
         out[O_Z2 + i] = z2[i]
         out[O_HEDGE + i] = hedge[i]
-        out[O_CHI + i] = mem[M_CHI + i]
+        out[O_CHI + i] = chi_out[i]
         out[O_BIAS + i] = mem[M_BIAS + i]
         out[O_UDES + i] = u[i]
         out[O_X2D + i] = x2d[i]

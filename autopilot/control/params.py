@@ -17,6 +17,13 @@ import numpy as np
 
 from autopilot.units import DEG_TO_RAD
 
+CTRL_LAW_BACKSTEPPING = 0
+CTRL_LAW_LQR = 1
+CTRL_LAW_NDI = 2
+CTRL_LAW_NAMES: Mapping[str, int] = MappingProxyType(
+    {"backstepping": CTRL_LAW_BACKSTEPPING, "lqr": CTRL_LAW_LQR, "ndi": CTRL_LAW_NDI})
+"""The inner laws by the name the scenario key ``controller`` and ``--controller`` use."""
+
 
 @dataclass(frozen=True)
 class ControlParams:
@@ -191,6 +198,22 @@ class ControlParams:
     """What it does: 0 continue, 1 hold altitude, heading and speed in AUTOPILOT, 2 return
     to launch in MISSION [-]."""
 
+    # --- the inner law (issue 14: baselines beside backstepping) -----------------------
+    ctrl_law: int = 0
+    """Inner alpha/beta/phi law: 0 backstepping (the paper's), 1 gain-scheduled PI-LQR
+    (``autopilot.control.lqr``, tables from ``lqr_design``), 2 two-time-scale nonlinear
+    dynamic inversion (``autopilot.control.ndi``); switched bumplessly in flight [-]."""
+    ndi_k_slow: float = 3.0
+    """NDI slow loop: desired first-order dynamics of the alpha/beta/phi errors,
+    z1_dot = -k z1 [1/s]."""
+    ndi_k_fast: float = 12.0
+    """NDI fast loop: desired first-order dynamics of the body-rate errors (>= 3x the slow
+    loop for the time-scale separation) [1/s]."""
+    lqr_integral_limit_rad_s: float = 0.5
+    """Bound on each PI-LQR integrator state [rad s] (the LQR's integrators carry the trim
+    mismatch between the on-board model and the aircraft, so they need more room than the
+    backstepping law's)."""
+
     def validate(self) -> ControlParams:
         """Raise ``ValueError`` naming the first invalid field; return ``self`` if valid."""
         for f in fields(self):
@@ -266,6 +289,12 @@ class ControlParams:
             raise ValueError("airspeed_min_mps: must be >= 30 m/s")
         if self.gcs_timeout_s < 0.0:
             raise ValueError("gcs_timeout_s: must be >= 0 (0: off)")
+        if self.ctrl_law not in (0, 1, 2):
+            raise ValueError("ctrl_law: must be 0 (backstepping), 1 (lqr) or 2 (ndi)")
+        if self.ndi_k_slow <= 0.0 or self.ndi_k_fast < 2.0 * self.ndi_k_slow:
+            raise ValueError("ndi_k_fast: must be >= 2 x ndi_k_slow > 0 (time-scale separation)")
+        if self.lqr_integral_limit_rad_s <= 0.0:
+            raise ValueError("lqr_integral_limit_rad_s: must be > 0")
         if self.gcs_loss_action not in (0, 1, 2):
             raise ValueError("gcs_loss_action: must be 0 (continue), 1 (hold in AUTOPILOT) "
                              "or 2 (return to launch in MISSION)")
@@ -277,10 +306,19 @@ class ControlParams:
         return 1.0 / self.control_rate_hz
 
     def to_array(self) -> np.ndarray:
-        """Packed float64 array for the numba kernels (layout ``P_*``), read-only."""
+        """Packed float64 array for the numba kernels (layout ``P_*``), read-only.
+
+        With ``ctrl_law == 1`` the flattened LQR gain table
+        (:func:`autopilot.control.lqr.load_lqr_table`, read from ``autopilot/data`` on first
+        use) follows at slot ``P_N``: the gains travel with the other gains, so the compiled
+        step keeps its signature, and the table is loaded only when the LQR is selected."""
         a = np.empty(P_N)
         for name, idx in _P_INDEX.items():
             a[idx] = float(getattr(self, name))
+        if self.ctrl_law == CTRL_LAW_LQR:
+            from autopilot.control.lqr import load_lqr_table
+
+            a = np.concatenate((a, load_lqr_table()))
         a.flags.writeable = False
         return a
 
@@ -387,6 +425,10 @@ PARAM_TABLE: Mapping[str, ParamSpec] = MappingProxyType({
     "MIS_LOIT_RAD": _p("mission_loiter_radius_m", 100.0, 50000.0, "m"),
     "FS_GCS_TIMEOUT": _p("gcs_timeout_s", 0.0, 3600.0, "s"),
     "FS_GCS_ACTION": _p("gcs_loss_action", 0, 2, "-"),
+    "CTRL_LAW": _p("ctrl_law", 0, 2, "-"),
+    "NDI_K_SLOW": _p("ndi_k_slow", 0.5, 20.0, "1/s"),
+    "NDI_K_FAST": _p("ndi_k_fast", 1.0, 60.0, "1/s"),
+    "LQR_I_LIM": _p("lqr_integral_limit_rad_s", 1e-3, 5.0, "rad s"),
 })
 """MAVLink parameter names -> ControlParams fields with the accepted range (field units)."""
 

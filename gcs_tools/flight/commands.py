@@ -21,7 +21,7 @@ import numpy as np
 
 from gcs_tools.flight.scenario import AfterStep, CommandStep, resolve_alpha
 
-__all__ = ["entry_commands", "f32", "wire_command"]
+__all__ = ["entry_commands", "f32", "setup_commands", "wire_command"]
 
 
 def f32(v: float | None) -> float | None:
@@ -57,6 +57,18 @@ def entry_commands(step: CommandStep | AfterStep, index: int, alpha_ref_deg: flo
     if step.heading_deg is not None:
         out.append(ac.SetHeading(_f32(step.heading_deg)))
     return out
+
+
+def setup_commands(scenario: Any) -> list[Any]:
+    """The typed handler commands that configure the autopilot for ``scenario`` before its
+    first entry (applied at t = 0): ``SetParam("CTRL_LAW", n)`` for a ``controller`` other
+    than the default backstepping law, nothing otherwise (so a default scenario's record is
+    what it was)."""
+    from autopilot import commands as ac
+    from autopilot.control.params import CTRL_LAW_BACKSTEPPING, CTRL_LAW_NAMES
+
+    law = CTRL_LAW_NAMES[scenario.controller]
+    return [] if law == CTRL_LAW_BACKSTEPPING else [ac.SetParam("CTRL_LAW", float(law))]
 
 
 def wire_command(cmd: Any) -> tuple[int, list[float]]:

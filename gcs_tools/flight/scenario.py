@@ -375,6 +375,10 @@ class Scenario(BaseModel):
     """Identifier (used for output directories)."""
     aircraft: Aircraft = Field(default_factory=Aircraft)
     """Plant configuration."""
+    controller: Literal["backstepping", "lqr", "ndi"] = "backstepping"
+    """The autopilot's inner alpha/beta/phi law (parameter CTRL_LAW, applied through the
+    command handler at t = 0): the paper's backstepping, the gain-scheduled PI-LQR or the
+    nonlinear dynamic inversion baseline (issue 14); a plain key, so a campaign can vary it."""
     trim: TrimCondition
     """Initial condition."""
     duration_s: float = Field(gt=0.0, le=DURATION_MAX_S)

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs_tools.flight.commands import entry_commands, f32
+from gcs_tools.flight.commands import entry_commands, f32, setup_commands
 from gcs_tools.flight.metrics import StepSpec, experiment_metrics
 from gcs_tools.flight.scenario import CommandStep, Scenario, ScenarioError, resolve_alpha
 from sitl.units import RAD_TO_DEG
@@ -142,9 +142,14 @@ class SimulationResult:
 def plan_commands(scenario: Scenario, alpha_trim_deg: float
                   ) -> list[tuple[int, CommandStep, float | None, list[Any]]]:
     """``(index, entry, alpha target [deg] as sent, typed commands)`` per scenario entry,
-    all resolved before flying (a bad alpha offset is refused up front)."""
-    return [(i, c, f32(resolve_alpha(c, alpha_trim_deg, i)), entry_commands(c, i, alpha_trim_deg))
-            for i, c in enumerate(scenario.commands)]
+    all resolved before flying (a bad alpha offset is refused up front); the scenario's
+    set-up (:func:`gcs_tools.flight.commands.setup_commands`, e.g. the ``controller``) comes
+    first as an entry of index -1 at t = 0 when there is one."""
+    setup = setup_commands(scenario)
+    head = [(-1, CommandStep.model_construct(at_s=0.0), None, setup)] if setup else []
+    return head + [(i, c, f32(resolve_alpha(c, alpha_trim_deg, i)),
+                    entry_commands(c, i, alpha_trim_deg))
+                   for i, c in enumerate(scenario.commands)]
 
 
 def step_usec(at_s: float) -> int:
@@ -447,6 +452,7 @@ def _run_info(r: SimulationResult, alpha_trim_deg: float) -> dict[str, Any]:
         **env,
         "scenario": s.name,
         "aircraft": s.aircraft.model_dump(),
+        **({} if s.controller == "backstepping" else {"controller": s.controller}),
         "trim_condition": s.trim.model_dump(),
         "trim": {k: _json_float(v) for k, v in r.trim.items()},
         "alpha_trim_deg": alpha_trim_deg,
