@@ -1,4 +1,5 @@
-"""``f16-autopilot``: the backstepping autopilot process.
+"""``f16-autopilot``: the backstepping autopilot process (``--controller lqr | ndi``: the
+baselines of issue 14 instead).
 
 Runs the control laws on the plant's simulation time (the lockstep peer of ``f16-sitl
 serve``) and serves any number of MAVLink ground stations: by default it sends to
@@ -87,6 +88,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sim-signing-key", type=Path, default=None, metavar="FILE",
                    help="MAVLink 2 signing of the plant link (the FILE given to f16-sitl "
                         "serve --signing-key); off by default")
+    p.add_argument("--controller", choices=("backstepping", "lqr", "ndi"),
+                   default="backstepping",
+                   help="inner alpha/beta/phi law (parameter CTRL_LAW, switchable in flight "
+                        "from a ground station): the paper's backstepping, the gain-scheduled "
+                        "PI-LQR or the nonlinear dynamic inversion baseline (backstepping)")
     p.add_argument("--write-mode-map", nargs="?", const=str(DEFAULT_MODE_MAP_PATH),
                    default=None, metavar="PATH",
                    help="install the MAVProxy mode map (default ~/.pymavlink/"
@@ -148,7 +154,10 @@ def config_from_args(args: argparse.Namespace):  # -> autopilot.app.AppConfig
     origin = GeoOrigin(*args.origin) if args.origin else GeoOrigin()
     gcs = GcsConfig(targets=tuple(dict.fromkeys(targets)), origin=origin,
                     manual_timeout_s=args.manual_timeout_s, instance=args.instance)
+    from autopilot.control.params import CTRL_LAW_NAMES, ControlParams
+
     node = NodeConfig(sim_addr=sim, gcs=gcs, initial_mode=CustomMode[args.mode],
+                      params=ControlParams(ctrl_law=CTRL_LAW_NAMES[args.controller]),
                       plant_timeout_s=args.plant_timeout_s,
                       prime_first_frame=args.prime_first_frame,
                       record=args.log_csv is not None)

@@ -30,6 +30,11 @@ SetAirspeed        yes        yes                      yes                      
 SetParam           yes        yes                      yes (also before reset)         yes
 ================== ========== ======================== =============================== ========
 
+SetParam("CTRL_LAW", n) (the inner law: 0 backstepping, 1 PI-LQR, 2 NDI) is
+TEMPORARILY_REJECTED while a transient is in progress (tracking errors or a reference still
+moving, :data:`LAW_SWITCH_MAX_ERROR_RAD` and the two bounds after it); otherwise the
+compiled step hands over bumplessly (``autopilot.control.law``).
+
 MISSION's targets belong to the waypoint guidance (``autopilot.guidance``, driven by the
 MAVLink layer's mission runner), which sends SetMissionTargets every frame; a ground station
 changes them through the mission (or DO_CHANGE_SPEED, which is SetAirspeed).
@@ -399,5 +404,48 @@ def _set_param(core: AutopilotCore, command: SetParam) -> CommandResult:
         new = replace(core.params, **{spec.field: value}).validate()
     except ValueError as e:
         return _deny(f"{key}: {e}")
+    if spec.field == "ctrl_law" and value != core.params.ctrl_law:
+        why = _law_switch_blocker(core)
+        if why is not None:
+            return _later(f"{key}: cannot switch the inner law now: {why}")
     core.set_params(new)
     return _ok()
+
+
+LAW_SWITCH_MAX_ERROR_RAD = (0.5 * DEG_TO_RAD, 0.5 * DEG_TO_RAD, 1.0 * DEG_TO_RAD)
+"""A switch of the inner law (CTRL_LAW) is refused while |x1 - x1d| (alpha, beta, phi)
+exceeds these [rad] ..."""
+LAW_SWITCH_MAX_RATE_ERROR_RPS = 2.0 * DEG_TO_RAD
+"""... or any |x2 - x2d| (p, q, r) exceeds this [rad/s] ..."""
+LAW_SWITCH_MAX_REFERENCE_LAG_RAD = (0.5 * DEG_TO_RAD, 1.0 * DEG_TO_RAD)
+"""... or the alpha reference is this far from its command or (ATTITUDE, PILOT) the roll
+reference from its target [rad]: a reference still moving is a transient in progress."""
+
+
+def _law_switch_blocker(core: AutopilotCore) -> str | None:
+    """Why the inner law cannot be switched bumplessly now (None: it can). Before the first
+    control step (nothing flown yet) it always can; during a transient it cannot: the new
+    law would take over errors the old one was in the middle of removing."""
+    diag = core.last_diagnostics
+    if not core.is_reset or diag is None:
+        return None
+    d: dict[str, Any] = diag.as_dict()  # generated properties: read them by name
+    for name, z, lim in zip(("alpha", "beta", "roll"), d["z1"], LAW_SWITCH_MAX_ERROR_RAD,
+                            strict=True):
+        if not abs(z) <= lim:
+            return (f"transient in progress ({name} error {z / DEG_TO_RAD:.2f} deg, limit "
+                    f"{lim / DEG_TO_RAD:g} deg)")
+    for name, z in zip("pqr", d["z2"], strict=True):
+        if not abs(z) <= LAW_SWITCH_MAX_RATE_ERROR_RPS:
+            return (f"transient in progress ({name} rate error {z / DEG_TO_RAD:.2f} deg/s, "
+                    f"limit {LAW_SWITCH_MAX_RATE_ERROR_RPS / DEG_TO_RAD:g} deg/s)")
+    lag_alpha = float(d["alpha_cmd_rad"]) - float(d["alpha_ref_rad"])
+    if not abs(lag_alpha) <= LAW_SWITCH_MAX_REFERENCE_LAG_RAD[0]:
+        return (f"transient in progress (alpha reference {lag_alpha / DEG_TO_RAD:.2f} deg "
+                f"from its command)")
+    if core.mode in (CustomMode.ATTITUDE, CustomMode.PILOT):
+        lag_roll = core.targets.roll_rad - float(d["phi_ref_rad"])
+        if not abs(lag_roll) <= LAW_SWITCH_MAX_REFERENCE_LAG_RAD[1]:
+            return (f"transient in progress (roll reference {lag_roll / DEG_TO_RAD:.2f} deg "
+                    f"from its target)")
+    return None

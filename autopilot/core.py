@@ -212,6 +212,12 @@ class AutopilotCore:
         return self._mem is not None
 
     @property
+    def last_diagnostics(self) -> Diagnostics | None:
+        """The diagnostics of the last control step (None before the first step after a
+        reset)."""
+        return None if self._last is None else self._last[1]
+
+    @property
     def last_nav(self) -> NavState | None:
         """The last state seen by :meth:`reset` or :meth:`step`."""
         return self._last_nav

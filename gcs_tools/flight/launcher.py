@@ -370,10 +370,12 @@ def write_environment(scenario: Scenario, logs_dir: Path) -> Path | None:
     return path
 
 
-def _autopilot_argv(cfg: LaunchConfig, plant: tuple[str, int], log: Path) -> list[str]:
+def _autopilot_argv(cfg: LaunchConfig, plant: tuple[str, int], log: Path,
+                    controller: str = "backstepping") -> list[str]:
     return [cfg.python, "-m", "autopilot.cli", "--sim", f"{plant[0]}:{plant[1]}",
             "--gcs", "none", "--gcs-listen", f"{HOST}:0", "--mode", "ATTITUDE",
-            "--prime-first-frame", "--log-csv", str(log), "--log-format", "f64"]
+            "--prime-first-frame", "--log-csv", str(log), "--log-format", "f64",
+            *(["--controller", controller] if controller != "backstepping" else [])]
 
 
 _LISTEN = re.compile(r"listening on ([0-9.]+):(\d+)")
@@ -392,7 +394,8 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
     say = say or (lambda _s: None)
     speed = math.inf if cfg.speed.strip().lower() == "max" else float(cfg.speed)
     params, tr, alpha_trim_deg = trim_scenario(scenario)
-    plans = plan_commands(scenario, alpha_trim_deg)
+    # the set-up entry (index -1: the controller) goes to f16-autopilot as --controller
+    plans = [p for p in plan_commands(scenario, alpha_trim_deg) if p[0] >= 0]
     n_rows = n_rows_of(scenario)
     end_usec = (n_rows - 1) * CONTROL_PERIOD_USEC
     logs_dir.mkdir(parents=True, exist_ok=True)
@@ -413,7 +416,8 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
         m = plant.wait_for(_LISTEN, cfg.start_timeout_s)
         plant_addr = (m.group(1), int(m.group(2)))
         route = cfg.route or (lambda _name, addr: addr)
-        ap = _Proc("f16-autopilot", _autopilot_argv(cfg, route("sim", plant_addr), ap_log))
+        ap = _Proc("f16-autopilot", _autopilot_argv(cfg, route("sim", plant_addr), ap_log,
+                                                    scenario.controller))
         procs.append(ap)
         m = ap.wait_for(_GCS_PORT, cfg.start_timeout_s)
         ap_addr = (m.group(1), int(m.group(2)))
