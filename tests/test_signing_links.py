@@ -21,6 +21,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 from pymavlink.dialects.v20 import all as mav
 from test_autopilot_gcs import A, Harness, trimmed  # noqa: F401 - the fixture
 
@@ -122,6 +124,62 @@ def test_frame_signer_verify_against_pymavlink(plant_datagram_at):
     forged[-1] ^= 0xFF
     assert not rx.verify(bytes(forged)) and rx.counters.bad_signature == 1
     assert rx.verify(_pymavlink_signed(plant_datagram_at(150_000), KEY, TS + 8))
+
+
+@settings(max_examples=200, deadline=None)
+@given(prefix=hs.binary(min_size=0, max_size=40), data=hs.binary(min_size=0, max_size=300),
+       cut=hs.integers(min_value=0, max_value=8))
+def test_compiled_sha256_is_hashlibs(prefix, data, cut):
+    """The compiled SHA-256 the fast signer uses (FIPS 180-4) against hashlib, on every
+    length across the padding boundaries, from arrays and from bytes."""
+    import hashlib
+
+    from autopilot.protocol.sha256 import sha256_into
+
+    digest = np.empty(32, dtype=np.uint8)
+    stop = max(cut, len(data) - cut)
+    want = hashlib.sha256(prefix + data[cut:stop]).digest()
+    key = np.frombuffer(prefix, dtype=np.uint8)
+    sha256_into(key, data, cut, stop, digest)
+    assert digest.tobytes() == want
+    sha256_into(key, np.frombuffer(data, dtype=np.uint8), cut, stop, digest)
+    assert digest.tobytes() == want
+
+
+def test_frame_signer_several_streams_in_one_datagram():
+    """Frames of two streams (two senders) in one datagram: each is held to its own stream's
+    last timestamp, as pymavlink's per-stream rule; a replay in either drops the datagram."""
+    a = encode_actuator_controls(120_000, -0.05, 0.01, 0.002, 0.4, 9)
+    b = bytes(mav.MAVLink_heartbeat_message(1, 8, 0, 0, 4, 3).pack(mav.MAVLink(None, 7, 1)))
+    rx = FrameSigner(KEY, now_unix_s=UNIX_S)
+    first = _pymavlink_signed(a, KEY, TS + 100) + _pymavlink_signed(b, KEY, TS + 5)
+    assert rx.verify(first) and rx.timestamp >= TS + 100
+    # stream b moved on, stream a did not: a replay of a
+    assert not rx.verify(_pymavlink_signed(a, KEY, TS + 100) + _pymavlink_signed(b, KEY, TS + 6))
+    # both newer (b below a's timestamp is fine: streams are separate)
+    assert rx.verify(_pymavlink_signed(a, KEY, TS + 101) + _pymavlink_signed(b, KEY, TS + 6))
+    # one stream's frames out of order inside one datagram: a replay
+    assert not rx.verify(_pymavlink_signed(a, KEY, TS + 200) + _pymavlink_signed(a, KEY, TS + 150))
+    c = rx.counters
+    assert (c.accepted, c.replay, c.bad_signature, c.unsigned, c.malformed) == (2, 2, 0, 0, 0)
+    # a replay before a bad frame is counted as the replay (the first frame that fails)
+    bad = bytearray(_pymavlink_signed(b, KEY, TS + 9))
+    bad[-1] ^= 1
+    assert not rx.verify(_pymavlink_signed(a, KEY, TS + 50) + bytes(bad))
+    assert rx.counters.replay == 3 and rx.counters.bad_signature == 0
+    assert not rx.verify(_pymavlink_signed(a, KEY, TS + 300) + bytes(bad))
+    assert rx.counters.bad_signature == 1
+
+
+def test_frame_signer_signs_what_pymavlink_does_not_know():
+    """The signed flag patches the CRC by a constant of the frame length whatever the
+    message, so a frame of an id outside the dialect is signed too, and verifies."""
+    frame = bytearray(encode_actuator_controls(120_000, -0.05, 0.01, 0.002, 0.4, 9))
+    frame[7:10] = (0xABCDEF).to_bytes(3, "little")  # an unknown id (its CRC is not checked)
+    tx, rx = FrameSigner(KEY, now_unix_s=UNIX_S), FrameSigner(KEY, now_unix_s=UNIX_S)
+    signed = tx.sign(bytes(frame))
+    assert len(signed) == len(frame) + 13 and signed[2] == 1
+    assert rx.verify(signed)
 
 
 def test_compiled_plant_parser_reads_signed_datagrams(plant_datagram_at):

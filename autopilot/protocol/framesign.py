@@ -8,8 +8,9 @@ there. :class:`FrameSigner` does the same thing to the bytes, byte-identical to 
 (``tests/test_signing_links.py`` holds it to pymavlink as the reference, both ways):
 
 - :meth:`FrameSigner.sign`: every unsigned MAVLink 2 frame of a datagram gets the signed flag
-  (incompat_flags bit 0, which the CRC covers, so the CRC is recomputed with the message's
-  CRC_EXTRA), then the 13-byte signature block: link id, 48-bit timestamp (little-endian),
+  (incompat_flags bit 0, which the CRC covers: it changes the CRC by a constant of the frame
+  length, whatever the message, so the CRC is patched and any message can be signed), then
+  the 13-byte signature block: link id, 48-bit timestamp (little-endian),
   the first 6 bytes of SHA-256(secret_key + frame + link id + timestamp). The timestamp goes
   up by one per frame (pymavlink's rule), shared by every frame this signer writes.
 - :meth:`FrameSigner.verify`: every frame of a datagram must be signed with the key, each
@@ -25,19 +26,26 @@ there. :class:`FrameSigner` does the same thing to the bytes, byte-identical to 
 The key, the timestamp origin and persistence are :mod:`autopilot.protocol.signing`'s
 (:class:`~autopilot.protocol.signing.TimestampStore`).
 
-Imports: hashlib, struct, fastcrc (pymavlink's X.25 as the fallback, through ``wire``).
+Both are one compiled call per datagram (:func:`_sign_frames`, :func:`_check_frames`, with
+the compiled SHA-256 of :mod:`autopilot.protocol.sha256`): with ``hashlib`` and a Python loop
+per frame, signing cost the plant link a quarter of its lockstep rate, almost all of it the
+Python around the hash. The replay rule (per stream, on the frames' timestamps) stays in
+Python, on the arrays the compiled check returns.
+
+Imports: numba, numpy, fastcrc (pymavlink's X.25 as the fallback, through ``wire``).
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from pymavlink.dialects.v20 import ardupilotmega as _dialect
+import numba as nb
+import numpy as np
 
 from autopilot.protocol import wire as fp
+from autopilot.protocol.sha256 import sha256_into
 from autopilot.protocol.signing import (
     TIMESTAMP_MAX,
     SigningKeyError,
@@ -50,30 +58,130 @@ __all__ = ["FrameSigner", "FrameVerdict", "frame_signer_from_file"]
 
 _NEW_STREAM_WINDOW = 6000 * 1000  # 60 s in 10 us: pymavlink's check_signature
 _SIGNED = fp.IFLAG_SIGNED
+_MIN_SIGNED_FRAME = fp.HEADER_LEN_V2 + fp.CRC_LEN + fp.SIGNATURE_LEN
+_MAX_FRAMES = 65_536 // _MIN_SIGNED_FRAME + 1  # signed frames in the largest UDP datagram
+# verdicts of _check_frames
+_OK, _UNSIGNED, _MALFORMED, _BAD_SIGNATURE = 0, 1, 2, 3
 
 
-def _crc_extra(msgid: int) -> bytes | None:
-    extra = fp._EXTRA_BYTE.get(msgid)
-    if extra is not None:
-        return extra
-    cls = _dialect.mavlink_map.get(msgid)
-    return None if cls is None else bytes((cls.crc_extra,))
+def _signed_size(n: int) -> int:
+    """The most bytes signing a datagram of ``n`` bytes can give (a signature block per
+    12-byte frame at most)."""
+    return n + fp.SIGNATURE_LEN * (n // (fp.HEADER_LEN_V2 + fp.CRC_LEN) + 1)
 
 
-_FLAG_DELTA: dict[int, int] = {}
+@nb.njit(cache=True)
+def _flag_delta(frame_len):
+    """What setting incompat_flags bit 0 does to the CRC of an unsigned frame of
+    ``frame_len`` bytes. The CRC (MCRF4XX) is affine in its input, crc(a ^ d) = crc(a) ^
+    crc0(d) with crc0 the CRC from 0, so the change is crc0 of the one bit followed by the
+    rest of the CRC's input (header after the magic byte, payload, CRC_EXTRA) as zeros --
+    the same for every message, CRC_EXTRA included."""
+    crc = 0
+    for i in range(frame_len - 2):  # the CRC covers bytes 1 .. frame_len - 3 and CRC_EXTRA
+        b = 1 if i == 1 else 0
+        tmp = (b ^ (crc & 0xFF)) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc
 
 
-def _flag_delta(frame_len: int) -> int:
-    """What setting incompat_flags bit 0 does to the CRC of a frame of ``frame_len`` bytes
-    (unsigned: header, payload, CRC): crc0 of that one bit followed by the rest of the CRC's
-    input (header after the magic byte, payload, CRC_EXTRA) as zeros."""
-    d = _FLAG_DELTA.get(frame_len)
-    if d is None:
-        covered = frame_len - 1 - fp.CRC_LEN + 1  # bytes 1.. of the frame, and CRC_EXTRA
-        bit = bytearray(covered)
-        bit[1] = _SIGNED
-        d = _FLAG_DELTA[frame_len] = fp._mcrf4xx(bytes(bit), 0) ^ fp._mcrf4xx(bytes(covered), 0)
-    return d
+@nb.njit(cache=True)
+def _sign_frames(buf, key, out, link, ts):
+    """(length written to ``out``, next timestamp) of signing ``buf`` (bytes): see
+    :meth:`FrameSigner.sign`. ``out`` (uint8) holds at least :func:`_signed_size` bytes."""
+    n = len(buf)
+    digest = np.empty(32, dtype=np.uint8)
+    i = 0
+    o = 0
+    while i < n:
+        if buf[i] != 0xFD or n - i < 12:
+            end = n  # not a MAVLink 2 frame: the rest is copied as it is
+        else:
+            flags = buf[i + 2]
+            end = i + 12 + buf[i + 1]
+            if flags == 0 and end <= n:
+                crc_at = end - 2
+                crc = (np.int64(buf[crc_at]) | (np.int64(buf[crc_at + 1]) << 8)) \
+                    ^ _flag_delta(end - i)
+                first = o
+                for j in range(i, crc_at):
+                    out[o] = buf[j]
+                    o += 1
+                out[first + 2] = 1  # incompat_flags: signed
+                out[o] = crc & 0xFF
+                out[o + 1] = crc >> 8
+                out[o + 2] = link
+                for j in range(6):
+                    out[o + 3 + j] = (ts >> (8 * j)) & 0xFF
+                o += 9
+                sha256_into(key, out, first, o, digest)  # SHA-256(key + frame + link + ts)
+                for j in range(6):
+                    out[o + j] = digest[j]
+                o += 6
+                if ts < 0xFFFFFFFFFFFF:  # TIMESTAMP_MAX: the wire's 48 bits
+                    ts += 1
+                i = end
+                continue
+            end = min(n, end + (13 if flags & 1 else 0))  # signed already, or cut: as it is
+        for j in range(i, end):
+            out[o] = buf[j]
+            o += 1
+        i = end
+    return o, ts
+
+
+@nb.njit(cache=True)
+def _check_frames(buf, key, table):
+    """Every frame of ``buf`` (bytes) signed with ``key``? (verdict, frames checked, mixed,
+    stream, first timestamp, last timestamp, ordered).
+
+    A verdict other than ``_OK`` is about frame number ``frames checked``; the frames before
+    it are signed with the key. Frame ``j``'s stream (link id << 16 | system << 8 |
+    component) and timestamp go to ``table[0, j]``, ``table[1, j]``. ``mixed``: the checked
+    frames are of more than one stream (then ``table`` says which); otherwise ``stream`` is
+    theirs, and ``ordered`` the number of leading frames whose timestamps increase."""
+    n = len(buf)
+    digest = np.empty(32, dtype=np.uint8)
+    i = 0
+    k = 0
+    mixed = False
+    ordered = 0
+    stream = -1
+    first = last = np.int64(-1)
+    verdict = _OK
+    while i < n:
+        if buf[i] != 0xFD or n - i < 12 or not buf[i + 2] & 1:
+            verdict = _UNSIGNED
+            break
+        end = i + 25 + buf[i + 1]
+        if end > n:
+            verdict = _MALFORMED
+            break
+        sha256_into(key, buf, i, end - 6, digest)
+        good = True
+        for j in range(6):
+            if digest[j] != buf[end - 6 + j]:
+                good = False
+        if not good:
+            verdict = _BAD_SIGNATURE
+            break
+        s = (np.int64(buf[end - 13]) << 16) | (np.int64(buf[i + 5]) << 8) | buf[i + 6]
+        t = np.int64(0)
+        for j in range(6):
+            t |= np.int64(buf[end - 12 + j]) << (8 * j)
+        table[0, k] = s
+        table[1, k] = t
+        if k == 0:
+            stream, first, ordered = s, t, 1
+        elif s != stream:
+            mixed = True
+        elif ordered == k and t > last:
+            ordered += 1
+        last = t
+        k += 1
+        i = end
+    return verdict, k, mixed, stream, first, last, ordered
 
 
 @dataclass
@@ -106,8 +214,8 @@ class FrameSigner:
             raise SigningKeyError("a signing key is 32 bytes")
         if not 0 <= link_id <= 255:
             raise ValueError("link_id must be 0..255")
-        self._key = key
-        self._link = bytes((link_id,))
+        self._key_u8 = np.frombuffer(key, dtype=np.uint8)
+        self._link_id = link_id
         self.store = store
         """Where the timestamp is persisted (None: memory only)."""
         self.timestamp = max(unix_to_signing_timestamp(now_unix_s),
@@ -115,9 +223,17 @@ class FrameSigner:
         """The next outgoing timestamp [10 us since 2015-01-01 UTC]."""
         self.counters = FrameVerdict()
         self._clock = unix_to_signing_timestamp(now_unix_s)  # the last clock reading [10 us]
-        self._streams: dict[tuple[int, int, int], int] = {}
-        self._persist_at = 0
+        self._streams: dict[int, int] = {}  # link id << 16 | system << 8 | component -> ts
+        self._table = np.empty((2, _MAX_FRAMES), dtype=np.int64)  # _check_frames' output
+        self._out = np.empty(_signed_size(1024), dtype=np.uint8)  # _sign_frames' output
+        self._persist_at = 0 if store is not None else TIMESTAMP_MAX + 1  # memory only: never
         self._persist()
+        # Load the compiled kernels now (numba's first use in a process can take seconds
+        # under load), so that the first sample of a link is not late: a signed empty frame
+        # of this signer's own types, checked against a throw-away table.
+        dummy = bytes((fp.MAGIC_V2,)) + bytes(fp.HEADER_LEN_V2 - 1 + fp.CRC_LEN)
+        n, _ts = _sign_frames(dummy, self._key_u8, self._out, 0, 0)
+        _check_frames(self._out[:n].tobytes(), self._key_u8, np.empty((2, 1), dtype=np.int64))
 
     def advance(self, now_unix_s: float) -> None:
         """Move the timestamp up to the clock (never back) and persist it when due."""
@@ -133,91 +249,77 @@ class FrameSigner:
     # --- output -----------------------------------------------------------------------------
     def sign(self, datagram: bytes) -> bytes:
         """``datagram`` with every unsigned MAVLink 2 frame signed (signed frames, MAVLink 1
-        frames and anything that is not a whole frame are copied as they are)."""
-        parts: list[bytes] = []
-        n = len(datagram)
-        i = 0
-        key, link = self._key, self._link
-        ts = self.timestamp
-        sha = hashlib.sha256
-        while i < n:
-            if datagram[i] != fp.MAGIC_V2 or n - i < fp.HEADER_LEN_V2 + fp.CRC_LEN:
-                parts.append(datagram[i:])
-                break
-            flags = datagram[i + 2]
-            crc_at = i + fp.HEADER_LEN_V2 + datagram[i + 1]
-            end = crc_at + fp.CRC_LEN
-            if flags or end > n or _crc_extra(
-                    datagram[i + 7] | (datagram[i + 8] << 8) | (datagram[i + 9] << 16)) is None:
-                end = min(n, end + (fp.SIGNATURE_LEN if flags & _SIGNED else 0))
-                parts.append(datagram[i:end])
-                i = end
-                continue
-            # the signed flag changes the CRC by a constant of the frame length (the CRC is
-            # affine in its input: crc(a ^ d) = crc(a) ^ crc0(d)), so it is patched, not redone
-            crc = (datagram[crc_at] | (datagram[crc_at + 1] << 8)) ^ _flag_delta(end - i)
-            signed = b"".join((datagram[i:i + 2], b"\x01", datagram[i + 3:crc_at],
-                               crc.to_bytes(2, "little"), link, ts.to_bytes(6, "little")))
-            ts = ts + 1 if ts < TIMESTAMP_MAX else ts
-            parts.append(signed)
-            parts.append(sha(key + signed).digest()[:6])
-            i = end
+        frames and anything that is not a whole frame are copied as they are). One compiled
+        call (:func:`_sign_frames`): the signed flag changes the CRC by a constant of the
+        frame length, so the CRC is patched, not redone; the hash is
+        :func:`autopilot.protocol.sha256.sha256_into`."""
+        if type(datagram) is not bytes:
+            datagram = bytes(datagram)  # one compiled specialisation
+        out = self._out
+        if len(out) < _signed_size(len(datagram)):
+            out = self._out = np.empty(_signed_size(len(datagram)), dtype=np.uint8)
+        n, ts = _sign_frames(datagram, self._key_u8, out, self._link_id, self.timestamp)
         self.timestamp = ts
         if ts >= self._persist_at:
             self._persist()
-        return b"".join(parts)
+        return out[:n].tobytes()
 
     # --- input ------------------------------------------------------------------------------
     def verify(self, datagram: bytes) -> bool:
         """True when every frame of ``datagram`` is signed with the key and newer than the
-        last of its stream (the streams then move on); False (counted by reason) otherwise,
-        and nothing is recorded."""
+        last of its stream (the streams then move on); False (counted by the reason of the
+        first frame that fails) otherwise, and nothing is recorded."""
         c = self.counters
-        n = len(datagram)
-        i = 0
-        seen: list[tuple[tuple[int, int, int], int]] = []
-        key = self._key
-        mv = memoryview(datagram)
-        sha = hashlib.sha256
-        while i < n:
-            if datagram[i] != fp.MAGIC_V2 or n - i < fp.HEADER_LEN_V2 + fp.CRC_LEN:
+        if type(datagram) is not bytes:
+            datagram = bytes(datagram)  # one compiled specialisation
+        verdict, n, mixed, stream, first, last, ordered = _check_frames(
+            datagram, self._key_u8, self._table)
+        seen: dict[int, int] | None = {}
+        if n and mixed:
+            seen = self._replay_check(n)
+        elif n:  # one stream (the plant link's case): its frames in order, newer than its last
+            known = self._streams.get(stream)
+            if ordered == n and (first + _NEW_STREAM_WINDOW >= self._clock if known is None
+                                 else first > known):
+                seen = {stream: last}
+            else:
+                seen = None
+        if seen is None:
+            c.replay += 1
+            return False
+        if verdict != _OK:
+            if verdict == _UNSIGNED:
                 c.unsigned += 1
-                return False
-            if not datagram[i + 2] & _SIGNED:
-                c.unsigned += 1
-                return False
-            end = i + fp.HEADER_LEN_V2 + datagram[i + 1] + fp.CRC_LEN + fp.SIGNATURE_LEN
-            if end > n:
-                c.malformed += 1
-                return False
-            h = sha(key)
-            h.update(mv[i:end - 6])
-            if h.digest()[:6] != mv[end - 6:end]:
+            elif verdict == _BAD_SIGNATURE:
                 c.bad_signature += 1
-                return False
-            stream = (datagram[end - 13], datagram[i + 5], datagram[i + 6])
-            ts = int.from_bytes(datagram[end - 12:end - 6], "little")
-            last = self._streams.get(stream)
-            for s, t in seen:  # several frames of one stream in one datagram
-                if s == stream:
-                    last = t
-            if last is not None and ts <= last:
-                c.replay += 1
-                return False
-            if last is None and ts + _NEW_STREAM_WINDOW < self._clock:
-                c.replay += 1
-                return False
-            seen.append((stream, ts))
-            i = end
-        if not seen:
+            else:
+                c.malformed += 1
+            return False
+        if not n:
             c.malformed += 1
             return False
-        for stream, ts in seen:
-            self._streams[stream] = ts
-            if ts > self.timestamp:
-                self.timestamp = ts
+        self._streams.update(seen)
+        newest = max(seen.values())
+        if newest > self.timestamp:
+            self.timestamp = newest
         c.accepted += 1
         return True
+
+    def _replay_check(self, n: int) -> dict[int, int] | None:
+        """The newest timestamp of each stream among the first ``n`` frames of the last
+        :func:`_check_frames` table; None when one of them is a replay."""
+        seen: dict[int, int] = {}
+        streams = self._streams
+        for stream, ts in zip(*self._table[:, :n].tolist(), strict=True):
+            last = seen.get(stream)
+            if last is None:
+                last = streams.get(stream)
+                if last is None and ts + _NEW_STREAM_WINDOW < self._clock:
+                    return None
+            if last is not None and ts <= last:
+                return None
+            seen[stream] = ts
+        return seen
 
 
 def frame_signer_from_file(key_path: str | os.PathLike[str], role: str,
