@@ -520,60 +520,125 @@ def _send(link: _Link, cmd: Any, timeout_s: float) -> tuple[str, str]:
     return name, " ".join(link.statustexts)
 
 
-def _read_log(path: Path) -> tuple[tuple[str, ...], dict[int, Any]]:
-    """A process's float64 step log: (columns, time_usec -> row)."""
+def _read_log(path: Path) -> tuple[tuple[str, ...], Any, dict[int, int]]:
+    """A process's float64 step log: (columns, rows, time_usec -> index of its last row)."""
+    import numpy as np
+
     from autopilot.protocol.binlog import read_binary_log
 
     if not path.exists() or path.stat().st_size == 0:
-        return (), {}
+        return (), np.empty((0, 0)), {}
     columns, rows = read_binary_log(path)
-    return columns, {int(t): r for t, r in zip(rows[:, 0].tolist(), rows, strict=True)}
+    return columns, rows, {int(t): i for i, t in enumerate(rows[:, 0].tolist())}
 
 
 def _merge(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_deg: float,
            params: Any, plans: list[Any], applied: list[AppliedCommand], plant_log: Path,
            ap_log: Path, n_rows: int, rows_expected: int, completed: bool
            ) -> SimulationResult:
-    """The record from the two logs, with simulate's column code."""
-    import numpy as np
-
+    """The record from the two logs: whole columns at once (:func:`_fill_columns`), checked
+    against simulate's per-row column code."""
     from autopilot.protocol import CustomMode
-    from sitl.plant import plant_outputs
 
-    p_cols, plant_rows = _read_log(plant_log)
-    a_cols, ap_rows = _read_log(ap_log)
-    nx = sum(1 for c in p_cols if c.startswith("x"))
-    nu = sum(1 for c in p_cols if c.startswith("u"))  # controls, then the wind with a sky
-    a_index = {c: i for i, c in enumerate(a_cols)}
-    val_cols = [(c, a_index[c]) for c in a_cols if c not in ("time_usec", "mode")]
-    cmd_cols = [(c[4:], i) for c, i in val_cols if c.startswith("cmd_")]
-    wire_cols = [a_index[f"nav_{f}"] for f in WIRE_FIELDS] if a_cols else []
-    mode_col = a_index.get("mode", 0)
+    p_cols, p_rows, p_at = _read_log(plant_log)
+    a_cols, a_rows, a_at = _read_log(ap_log)
+    p_idx: list[int] = []
+    a_idx: list[int] = []
+    for k in range(min(n_rows, rows_expected)):  # rows up to the first step either lacks
+        t_us = k * CONTROL_PERIOD_USEC
+        pi, ai = p_at.get(t_us), a_at.get(t_us)
+        if pi is None or ai is None:
+            break
+        p_idx.append(pi)
+        a_idx.append(ai)
+    rows = len(p_idx)
+    if completed and rows != n_rows:
+        raise LaunchError(f"the logs hold {rows} of {n_rows} rows (plant {len(p_at)}, "
+                          f"autopilot {len(a_at)})")
     data, wire = new_record(n_rows)
     modes: list[str] = []
-    rows = 0
-    for k in range(min(n_rows, rows_expected)):
-        t_us = k * CONTROL_PERIOD_USEC
-        pr, ar = plant_rows.get(t_us), ap_rows.get(t_us)
-        if pr is None or ar is None:
-            break
-        x, u = pr[1:1 + nx].copy(), pr[1 + nx:1 + nx + nu].copy()  # u: 10 with a sky
-        fill_plant_columns(data[k], x, u, plant_outputs(x, u, params))
-        if scenario.disturbed:
-            fill_wind_columns(data[k], x, u[4:7] if nu > 4 else np.zeros(3))
-        a = ar.tolist()
-        diag = SimpleNamespace(**{c: a[i] for c, i in val_cols})
-        cmd = SimpleNamespace(**{c: a[i] for c, i in cmd_cols})
-        fill_autopilot_columns(data[k], t_us / 1e6, diag, cmd)
-        wire[k, :] = [a[i] for i in wire_cols]
-        modes.append(CustomMode(int(a[mode_col])).name)
-        rows += 1
-    if completed and rows != n_rows:
-        raise LaunchError(f"the logs hold {rows} of {n_rows} rows (plant {len(plant_rows)}, "
-                          f"autopilot {len(ap_rows)})")
+    if rows:
+        pr, ar = p_rows[p_idx], a_rows[a_idx]
+        _fill_columns(scenario, params, p_cols, pr, a_cols, ar, data, wire)
+        a_index = {c: i for i, c in enumerate(a_cols)}
+        names = {m: CustomMode(m).name for m in set(ar[:, a_index.get("mode", 0)].astype(int)
+                                                     .tolist())}
+        modes = [names[m] for m in ar[:, a_index.get("mode", 0)].astype(int).tolist()]
     specs = _specs(plans, applied, Path(str(ap_log) + ".commands.jsonl"))
     return build_result(scenario, trim_summary, alpha_trim_deg, data, wire, modes, applied,
                         specs, rows, completed)
+
+
+def _fill_columns(scenario: Scenario, params: Any, p_cols: tuple[str, ...], pr: Any,
+                  a_cols: tuple[str, ...], ar: Any, data: Any, wire: Any) -> None:
+    """``data[:n]``, ``wire[:n]`` from the ``n`` matched plant rows ``pr`` and autopilot rows
+    ``ar``, bit for bit what simulate's per-row column code writes: the autopilot's columns
+    through ``fill_autopilot_columns`` itself (products of whole columns are the products of
+    their elements), the plant's with :func:`_plant_block`; the first and last rows are
+    then recomputed with the per-row code and must agree (else every row is, so that a
+    change of simulate's columns can never make the launcher's record differ)."""
+    import numpy as np
+
+    from sitl.plant import plant_outputs
+
+    n = len(pr)
+    nx = sum(1 for c in p_cols if c.startswith("x"))
+    nu = sum(1 for c in p_cols if c.startswith("u"))  # controls, then the wind with a sky
+    xs, us = pr[:, 1:1 + nx], pr[:, 1 + nx:1 + nx + nu]
+    ys = np.array([plant_outputs(x, u, params) for x, u in zip(xs, us, strict=True)])
+    a_index = {c: i for i, c in enumerate(a_cols)}
+    val_cols = [(c, a_index[c]) for c in a_cols if c not in ("time_usec", "mode")]
+    cols_t = ar.T
+    diag = SimpleNamespace(**{c: cols_t[i] for c, i in val_cols})
+    cmd = SimpleNamespace(**{c[4:]: cols_t[i] for c, i in val_cols if c.startswith("cmd_")})
+    t_s = np.arange(n) * CONTROL_PERIOD_USEC / 1e6
+    block = data[:n].T
+    fill_autopilot_columns(block, t_s, diag, cmd)  # type: ignore[arg-type]  # columns
+    _plant_block(block, xs.T, us.T, ys.T)
+    wire[:n, :] = ar[:, [a_index[f"nav_{f}"] for f in WIRE_FIELDS]]
+
+    def row_by_row(k: int, row: Any) -> None:
+        x, u = xs[k].copy(), us[k].copy()
+        fill_plant_columns(row, x, u, plant_outputs(x, u, params))
+        if scenario.disturbed:
+            fill_wind_columns(row, x, u[4:7] if nu > 4 else np.zeros(3))
+        a = ar[k].tolist()
+        one_cmd = SimpleNamespace(**{c[4:]: a[i] for c, i in val_cols if c.startswith("cmd_")})
+        fill_autopilot_columns(row, k * CONTROL_PERIOD_USEC / 1e6,
+                               SimpleNamespace(**{c: a[i] for c, i in val_cols}), one_cmd)
+
+    if scenario.disturbed:  # the wind columns (math.hypot is not numpy's): row by row
+        for k in range(n):
+            fill_wind_columns(data[k], xs[k], us[k, 4:7] if nu > 4 else np.zeros(3))
+    for k in {0, n - 1}:
+        row = np.full(data.shape[1], np.nan)
+        row_by_row(k, row)
+        if row.tobytes() != data[k].tobytes():
+            for j in range(n):
+                row_by_row(j, data[j])
+            return
+
+
+def _plant_block(block: Any, x: Any, u: Any, y: Any) -> None:
+    """``fill_plant_columns`` on whole columns (``block``: the record's columns, transposed;
+    ``x``, ``u``, ``y``: states, controls, outputs, one column per row). The per-row code
+    reads of ``u`` only the throttle, clipped with ``min``/``max`` of scalars: it is given a
+    placeholder in range, then the column is clipped as ``min(max(v, 0.0), 1.0)`` clips
+    (the same comparisons, so NaN and -0.0 come out as they do there)."""
+    import numpy as np
+
+    from sitl.state import U_THROTTLE
+
+    fill_plant_columns(block, x, np.full(len(u), 0.5), y)
+    v = u[U_THROTTLE]
+    v = np.where(0.0 > v, 0.0, v)  # max(v, 0.0): 0.0 only when 0.0 > v
+    block[_throttle_column()] = np.where(1.0 < v, 1.0, v)  # min(v, 1.0): 1.0 only when 1.0 < v
+
+
+def _throttle_column() -> int:
+    from gcs_tools.flight.simulate import COLUMNS
+
+    return [c for c in COLUMNS if c != "mode"].index("throttle")
 
 
 def _executed(record: dict[str, Any]) -> bool:
