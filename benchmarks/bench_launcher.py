@@ -32,7 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from gcs_tools.flight.launcher import LaunchConfig, launch  # noqa: E402
+from gcs_tools.flight.launcher import LaunchConfig, launch, read_listening  # noqa: E402
 from gcs_tools.flight.scenario import load_scenario  # noqa: E402
 from gcs_tools.flight.simulate import simulate, write_outputs  # noqa: E402
 
@@ -50,12 +50,7 @@ def bare(scenario, timeout_s: float = 600.0) -> float:  # noqa: ANN001
          "--quiet", "--status-interval-s", "0"],
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     assert plant.stderr is not None
-    port = None
-    for line in plant.stderr:
-        if "listening on" in line:
-            port = int(line.rsplit(":", 1)[1])
-            break
-    assert port is not None, "the plant did not start"
+    port = read_listening(plant.stderr)[1]
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
         gcs.bind((HOST, 0))
         ap = subprocess.Popen(

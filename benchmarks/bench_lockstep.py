@@ -48,8 +48,9 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from gcs_tools.flight.launcher import LISTENING  # noqa: E402 - THE start-up line
+
 HOST = "127.0.0.1"
-_LISTEN_RE = re.compile(r"listening on ([\d.]+):(\d+)")
 _MEAN_RE = re.compile(r"mean_steps/s=([\d.]+)")
 
 
@@ -152,7 +153,7 @@ class Plant:
         assert self.proc.stderr is not None
         for line in self.proc.stderr:
             self.lines.append(line)
-            m = _LISTEN_RE.search(line)
+            m = LISTENING.search(line)
             if m and self._port is None:
                 self._port = int(m.group(2))
                 self._ready.set()

@@ -67,6 +67,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from gcs_tools.flight.launcher import LISTENING  # noqa: E402 - the plant's start-up line
+
 HOST = "127.0.0.1"
 TRIM = ("--altitude-m", "6000", "--airspeed-mps", "200")
 """The plant's initial trim (straight and level)."""
@@ -343,8 +345,7 @@ def _start(cfg: SoakConfig, run: _Run) -> dict[str, tuple[str, int]]:
         text=True, start_new_session=True, cwd=ROOT)
     run.procs["plant"] = plant
     run.plant_out = _Lines(plant.stderr)
-    plant_port = int(run.plant_out.wait_for(re.compile(r"listening on [\d.]+:(\d+)"),
-                                            120.0).group(1))
+    plant_port = int(run.plant_out.wait_for(LISTENING, 120.0).group(2))
     listen_port = _free_udp_port()
     gcs1, port1 = _station(f"udpout:{HOST}:{listen_port}", 1, cfg)
     run.procs["gcs1"] = gcs1

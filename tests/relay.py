@@ -248,12 +248,9 @@ def fly(faults: Faults, flight_s: float, workdir: str, timeout_s: float = 120.0,
     ap = None
     try:
         assert plant.stderr is not None
-        port = None
-        for line in plant.stderr:
-            if "listening on" in line:
-                port = int(line.rsplit(":", 1)[1])
-                break
-        assert port is not None, "the plant did not start"
+        from gcs_tools.flight.launcher import read_listening
+
+        port = read_listening(plant.stderr)[1]
         with Relay((HOST, port), faults) as relay:
             gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             gcs.bind((HOST, 0))  # a silent ground station: telemetry goes somewhere

@@ -24,6 +24,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import all as mav
 
+from gcs_tools.flight.launcher import LISTENING
 from gcs_tools.link.adapters import BlockingLink
 from gcs_tools.link.endpoints import Endpoint
 from gcs_tools.link.protocol import GcsProtocol
@@ -94,7 +95,7 @@ def start_plant(speed: str = "1", altitude_m: float = 4500.0, airspeed_mps: floa
     plant = Proc([PY, "-m", "sitl.cli", "serve", "--altitude-m", str(altitude_m),
                   "--airspeed-mps", str(airspeed_mps), "--listen", "127.0.0.1:0",
                   "--speed", speed, "--quiet"])
-    port = int(plant.wait_line(r"listening on 127\.0\.0\.1:(\d+)").group(1))
+    port = int(plant.wait_line(LISTENING.pattern).group(2))
     return plant, port
 
 
@@ -308,7 +309,7 @@ def test_kill_9_of_the_autopilot_holds_and_a_new_one_resets_at_the_current_state
     st1, st2 = Station(), Station()
     aps: list[Proc] = []
     try:
-        port = int(plant.wait_line(r"listening on 127\.0\.0\.1:(\d+)").group(1))
+        port = int(plant.wait_line(LISTENING.pattern).group(2))
         sim = ("--sim", f"127.0.0.1:{port}")
         ap1, _ = start_autopilot(*sim, "--gcs", f"127.0.0.1:{st1.port}")
         aps.append(ap1)
@@ -348,7 +349,7 @@ def test_kill_9_of_the_plant_is_reported_and_a_new_plant_process_resets_the_auto
     plants = [plant1]
     ap = None
     try:
-        port = int(plant1.wait_line(r"listening on 127\.0\.0\.1:(\d+)").group(1))
+        port = int(plant1.wait_line(LISTENING.pattern).group(2))
         ap, _ = start_autopilot("--sim", f"127.0.0.1:{port}", "--gcs", f"127.0.0.1:{st.port}",
                                 "--plant-timeout-s", "0.5")
         st.wait("ATTITUDE", lambda m: m.time_boot_ms >= 2000)
@@ -369,7 +370,7 @@ def test_kill_9_of_the_plant_is_reported_and_a_new_plant_process_resets_the_auto
         plant2 = Proc([PY, "-m", "sitl.cli", "serve", *cond, "--listen",
                        f"127.0.0.1:{port}", "--session-id", "222"])
         plants.append(plant2)
-        plant2.wait_line(r"listening on")
+        plant2.wait_line(LISTENING.pattern)
         back = st.wait("STATUSTEXT", lambda m: "plant link regained" in m.text, timeout=15.0)
         reset = st.wait("STATUSTEXT", lambda m: "restarted (new session)" in m.text)
         assert _sim_time_of(back.text) == _sim_time_of(reset.text) == 0.0  # its own time base

@@ -38,6 +38,19 @@ def test_request_resends_then_expires():
     assert sent == [0, 1, 2], "retries=2: three attempts in all"
 
 
+def test_request_step_is_the_adapters_loop():
+    """``step(now)``, the one loop step both adapters run: resend when due, then the wait."""
+    sent: list[int] = []
+    req: Request[int] = Request(sent.append, lambda e: e == 7, timeout_s=1.0, retries=1)
+    req.start(0.0)
+    assert req.step(0.25) == 0.75 and sent == [0]
+    assert req.step(1.0) == 1.0 and sent == [0, 1]  # the resend, and a whole new wait
+    assert req.step(2.0) is None and sent == [0, 1]  # expired: no answer to the last attempt
+    answered: Request[int] = Request(sent.append, lambda e: e == 7, timeout_s=1.0, retries=3)
+    answered.start(0.0)
+    assert answered.feed(7) and answered.step(5.0) == 0.0 and sent == [0, 1, 0]
+
+
 def test_request_answered_stops_resending():
     sent: list[int] = []
     req: Request[int] = Request(sent.append, lambda e: e == 7, timeout_s=1.0, retries=5)

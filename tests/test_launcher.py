@@ -140,10 +140,8 @@ def test_taken_port_or_dead_process_is_a_clear_error(tmp_path: Path, capsys) -> 
 
     proc = _Proc("f16-sitl", [sys.executable, "-c", "import sys; print('boom', "
                               "file=sys.stderr); sys.exit(3)"])
-    import re
-
     with pytest.raises(LaunchError, match="(?s)exited with status 3.*boom"):
-        proc.wait_for(re.compile("listening on"), 10)
+        proc.listening(10)
     proc.stop(1)
 
 

@@ -24,6 +24,7 @@ from test_autopilot_process import PY, Proc, free_udp_port, start_autopilot
 
 from autopilot.protocol import CustomMode
 from autopilot.protocol.signing import passphrase_to_key
+from gcs_tools.flight.launcher import LISTENING
 from gcs_tools.link.client import CommandRefused, GcsClient
 
 PASSPHRASE = "f16-signing-test"
@@ -50,7 +51,7 @@ def _signed_pair(processes, key_file, *ap_args: str) -> int:
                   "175", "--listen", "127.0.0.1:0", "--speed", "1", "--quiet",
                   "--signing-key", str(key_file)])
     processes.append(plant)
-    port = int(plant.wait_line(r"listening on 127\.0\.0\.1:(\d+)").group(1))
+    port = int(plant.wait_line(LISTENING.pattern).group(2))
     ap, gcs_port = start_autopilot("--sim", f"127.0.0.1:{port}", "--gcs-listen", "127.0.0.1:0",
                                    "--signing-key", str(key_file), "--sim-signing-key",
                                    str(key_file), *ap_args)
@@ -161,7 +162,7 @@ def test_mavproxy_signing_key_then_mode(processes, key_file, tmp_path):
                   "175", "--listen", "127.0.0.1:0", "--speed", "1", "--quiet",
                   "--signing-key", str(key_file)])
     processes.append(plant)
-    sim = int(plant.wait_line(r"listening on 127\.0\.0\.1:(\d+)").group(1))
+    sim = int(plant.wait_line(LISTENING.pattern).group(2))
     ap, _ = start_autopilot("--sim", f"127.0.0.1:{sim}", "--gcs", f"127.0.0.1:{listen}",
                             "--signing-key", str(key_file), "--sim-signing-key", str(key_file))
     processes.append(ap)

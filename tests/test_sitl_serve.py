@@ -31,6 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls, nav_time_usec
 from autopilot.nav import NavState
+from gcs_tools.flight.launcher import LISTENING as _LISTEN
 from sitl.app import parse_address
 from sitl.clock import MAX_SPEED, Pacer, PacingConfig, format_speed, parse_speed
 from sitl.link import ActuatorDecoder, ActuatorFrame
@@ -429,7 +430,6 @@ def test_parse_address_and_instance_shift():
 # f16-sitl serve, a real process on 127.0.0.1
 # ==========================================================================================
 
-_LISTEN = re.compile(r"listening on ([\d.]+):(\d+)")
 _FINAL = re.compile(r"final: (.*)$")
 
 

@@ -54,7 +54,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -81,7 +81,7 @@ from gcs_tools.flight.simulate import (
     trim_scenario,
 )
 
-__all__ = ["LaunchConfig", "LaunchError", "launch"]
+__all__ = ["LISTENING", "LaunchConfig", "LaunchError", "launch", "read_listening"]
 
 HOST = "127.0.0.1"
 
@@ -114,6 +114,24 @@ class LaunchConfig:
     launcher's hold session), ``"autopilot"`` (its ground-station session) or ``"sim"`` (the
     autopilot's ``--sim``); None: the process itself. The link tests put fault relays
     there."""
+
+
+LISTENING = re.compile(r"listening on ([0-9.]+):(\d+)")
+"""``f16-sitl serve``'s start-up line on stderr (group 1: host, group 2: port)."""
+
+
+def read_listening(lines: Iterable[str]) -> tuple[str, int]:
+    """The address in the plant's start-up line, reading ``lines`` (its stderr, a line
+    iterator) up to it; :class:`LaunchError` when they end first. THE wait for a plant's port
+    of the launcher, the benchmarks and the tests (``_Proc.listening`` for a collected
+    stderr; :data:`LISTENING` for a caller that collects lines its own way)."""
+    seen: list[str] = []
+    for line in lines:
+        m = LISTENING.search(line)
+        if m:
+            return m.group(1), int(m.group(2))
+        seen.append(line.rstrip("\n"))
+    raise LaunchError("f16-sitl exited before it was listening:\n  " + "\n  ".join(seen[-8:]))
 
 
 class _Proc:
@@ -156,6 +174,11 @@ class _Proc:
                 if left <= 0:
                     raise LaunchError(f"{self.name} did not start within {timeout_s:g} s")
                 self._cond.wait(min(left, 0.1))
+
+    def listening(self, timeout_s: float) -> tuple[str, int]:
+        """The plant's address from its start-up line (:data:`LISTENING`)."""
+        m = self.wait_for(LISTENING, timeout_s)
+        return m.group(1), int(m.group(2))
 
     def stop(self, timeout_s: float) -> int | None:
         """SIGTERM, wait, SIGKILL as a last resort; the exit status."""
@@ -376,7 +399,6 @@ def _autopilot_argv(cfg: LaunchConfig, plant: tuple[str, int], log: Path) -> lis
             "--prime-first-frame", "--log-csv", str(log), "--log-format", "f64"]
 
 
-_LISTEN = re.compile(r"listening on ([0-9.]+):(\d+)")
 _GCS_PORT = re.compile(r"ground-station port ([0-9.]+):(\d+)")
 
 
@@ -410,8 +432,7 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
         plant = _Proc("f16-sitl", _plant_argv(cfg, scenario, plant_log,
                                               write_environment(scenario, logs_dir)))
         procs.append(plant)
-        m = plant.wait_for(_LISTEN, cfg.start_timeout_s)
-        plant_addr = (m.group(1), int(m.group(2)))
+        plant_addr = plant.listening(cfg.start_timeout_s)
         route = cfg.route or (lambda _name, addr: addr)
         ap = _Proc("f16-autopilot", _autopilot_argv(cfg, route("sim", plant_addr), ap_log))
         procs.append(ap)

@@ -195,12 +195,11 @@ class BlockingLink:
         req.start(time.monotonic())
         self.flush()
         while req.answer is None:
-            now = time.monotonic()
-            if req.poll(now):
-                self.flush()
-            elif req.expired(now):
+            wait_s = req.step(time.monotonic())
+            self.flush()
+            if wait_s is None:
                 return None
-            self.receive(req.wait_s(now), req.feed)
+            self.receive(wait_s, req.feed)
         return req.answer
 
     def wait(self, done: Callable[[Event], bool], timeout_s: float) -> Event | None:

@@ -207,13 +207,12 @@ class GcsClient:
         req.start(time.monotonic())
         self.flush()
         while req.answer is None:
-            now = time.monotonic()
-            if req.poll(now):
-                self.flush()
-            elif req.expired(now):
+            wait_s = req.step(time.monotonic())
+            self.flush()
+            if wait_s is None:
                 return None
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self.expect(req.feed), req.wait_s(now))
+                await asyncio.wait_for(self.expect(req.feed), wait_s)
         return req.answer
 
     def _received(self, data: bytes, addr: tuple[str, int]) -> None:

@@ -4,7 +4,9 @@ A :class:`Request` is: what to send (``send(attempt)``, attempt 0 first, then ea
 which event answers it (``done(event)``), how long one attempt waits (``timeout_s``) and how
 many resends follow the first attempt (``retries``). It does no I/O and reads no clock: the
 adapters (:class:`gcs_tools.link.client.GcsClient`, async;
-:class:`gcs_tools.link.adapters.BlockingLink`, blocking) give it ``now`` and the events.
+:class:`gcs_tools.link.adapters.BlockingLink`, blocking) give it ``now`` and the events, in
+one loop: :meth:`Request.start`, then :meth:`Request.step` and a wait for events of the
+time it returns, until it is answered or :meth:`Request.step` says it expired.
 QGroundControl's command retries are this with ``send`` raising ``confirmation`` each time.
 """
 
@@ -64,6 +66,16 @@ class Request(Generic[E]):
     def expired(self, now: float) -> bool:
         """No answer, the last attempt timed out."""
         return self.answer is None and self.attempt >= self.retries and now >= self._deadline
+
+    def step(self, now: float) -> float | None:
+        """The adapters' one loop step at ``now``: resend when due (:meth:`poll`; the
+        adapter flushes after every step), then how long to wait for events [s] -- None when
+        the request has expired (no answer after its last attempt), 0 once answered."""
+        if self.answer is not None:
+            return 0.0
+        if not self.poll(now) and self.expired(now):
+            return None
+        return self.wait_s(now)
 
     def wait_s(self, now: float) -> float:
         """Time left in the attempt in flight [s]."""
