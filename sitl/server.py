@@ -545,7 +545,9 @@ class PlantServer:
             result = mavlink.MAV_RESULT_DENIED
         else:
             result = mavlink.MAV_RESULT_ACCEPTED
-        ack = mavlink.MAVLink_command_ack_message(m.command, result, 0, 0, 0, 0)
+        # the requester echoed (MAVLink's command protocol): the launcher matches each ACK to
+        # its request by the component id it sent the request from
+        ack = mavlink.MAVLink_command_ack_message(m.command, result, 0, 0, m.sysid, m.compid)
         self._out.append((self._signed(ack.pack(self._mav)), addr))
         if result == mavlink.MAV_RESULT_ACCEPTED:
             self._hold_client = addr

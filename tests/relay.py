@@ -22,6 +22,7 @@ import socket
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 HOST = "127.0.0.1"
@@ -47,6 +48,10 @@ class Faults:
     """Probability a datagram starts a burst: it and the next ``burst_len - 1`` are lost."""
     burst_len: int = 4
     seed: int = 0
+    script: Callable[[str, bytes, float], float | None] | None = field(default=None,
+                                                                       compare=False)
+    """A deterministic fault before the random ones: ``script(direction, datagram, now)``
+    returns None (no say), a negative number (drop it) or a delay [s] for that datagram."""
 
 
 @dataclass(order=True)
@@ -89,6 +94,12 @@ class FaultModel:
         r_burst, r_loss, r_dup, r_reorder, r_delay = (rng.random() for _ in range(5))
         dup_after, delay_by = rng.random(), rng.random()
         at = now + self.latency_s
+        scripted = f.script(direction, data, now) if f.script is not None else None
+        if scripted is not None:
+            c["scripted"] += 1
+            if scripted >= 0.0:
+                self._at(at + scripted, direction, data)
+            return
         if self._burst[direction] > 0:
             self._burst[direction] -= 1
             c["burst_lost"] += 1

@@ -9,6 +9,7 @@ the endpoint's repeat rule (:func:`autopilot.mavlink.gcs.commands.repeat_of`) on
 
 from __future__ import annotations
 
+import math
 import struct
 from pathlib import Path
 
@@ -91,3 +92,64 @@ def test_launch_through_faulty_links_is_byte_identical(faults: Faults, tmp_path:
     # the launcher is a ground station like any other: its tlog reads back
     kinds = {m.get_type() for _t, m in iter_tlog(tmp_path / "launch.tlog")}
     assert {"COMMAND_LONG", "COMMAND_ACK", "NAMED_VALUE_INT"} <= kinds
+
+
+LATE_ACK = {
+    "name": "late-ack",
+    "aircraft": {"aero": "hifi", "xcg": 0.35},
+    "trim": {"altitude_m": 4500.0, "airspeed_mps": 175.0},
+    "duration_s": 0.6,
+    "commands": [
+        {"at_s": 0.0, "mode": "PILOT"},
+        {"at_s": 0.2, "nz_g": 2.0},
+        {"at_s": 0.3, "nz_g": 2.5},  # the same command (MAV_CMD_USER_2) as the one before
+    ],
+}
+
+
+def test_a_late_ack_never_answers_the_next_command(tmp_path: Path) -> None:
+    """The first COMMAND_ACK of ``nz 2.0`` is held back 0.3 s, so the launcher resends and
+    the autopilot answers the resend (a repeat) first; ``nz 2.5`` -- the same MAV_CMD -- is
+    then dropped until that late ACK has been delivered. Matched by command alone, the late
+    ACK would answer ``nz 2.5``, which would never be executed; matched by the requesting
+    component the ACK echoes (``REQUEST_COMPIDS``), it is ignored and ``nz 2.5`` is resent
+    until it gets through: the offline record, byte for byte."""
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    scenario = parse_scenario(LATE_ACK)
+    offline = tmp_path / "offline"
+    write_outputs(simulate(scenario), offline, figures=False)
+    parser = mav.MAVLink(None)
+    state: dict[str, float] = {}
+
+    def script(direction: str, data: bytes, now: float) -> float | None:
+        for m in parser.parse_buffer(data) or ():
+            kind = m.get_type()
+            if kind == "COMMAND_LONG" and m.command == mav.MAV_CMD_USER_2:
+                if m.param1 == 2.5 and now < state.get("late_ack_at", math.inf) + 0.05:
+                    state["dropped"] = state.get("dropped", 0) + 1
+                    return -1.0  # nz 2.5: lost until the late ACK has come
+            elif (kind == "COMMAND_ACK" and m.command == mav.MAV_CMD_USER_2
+                  and "late_ack_at" not in state):
+                state["late_ack_at"] = now + 0.3
+                return 0.3  # the first ACK of nz 2.0: late
+        return None
+
+    relays: list[Relay] = []
+
+    def route(name: str, addr: tuple[str, int]) -> tuple[str, int]:
+        if name != "autopilot":
+            return addr
+        relays.append(Relay(addr, Faults(script=script)))
+        return ("127.0.0.1", relays[-1].port)
+
+    try:
+        result = launch(scenario, tmp_path / "logs", LaunchConfig(route=route))
+    finally:
+        for r in relays:
+            r.close()
+    out = tmp_path / "udp"
+    write_outputs(result, out, figures=False)
+    assert state.get("dropped", 0) >= 1 and "late_ack_at" in state  # the case happened
+    for name in ("timeseries.csv", "metrics.json"):
+        assert (out / name).read_bytes() == (offline / name).read_bytes(), name

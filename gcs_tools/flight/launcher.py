@@ -20,7 +20,9 @@ command time ``T`` (in order) the launcher
 2. sends the entries due at ``T`` to the autopilot (COMMAND_LONG, one per datagram, each
    awaited: COMMAND_ACK; a refusal stops the run with the ACK result and the STATUSTEXT
    reason); holds and commands are resent on an adaptive timeout (:class:`_Link`), so a
-   lossy, duplicating or reordering link costs time, never a different record;
+   lossy, duplicating or reordering link costs time, never a different record; each
+   request goes out from a component id of its own (:data:`REQUEST_COMPIDS`) that its ACK
+   echoes, so a late ACK of an earlier request never answers a later one;
 3. moves the hold on, which releases the sample at ``T``.
 
 At ``T = 0`` the autopilot must have taken its references from the first sample (the offline
@@ -264,6 +266,13 @@ class _NoCopies:
         pass
 
 
+REQUEST_COMPIDS = range(25, 100)
+"""Component ids the launcher sends its requests from, one per request in turn (MAVLink's
+MAV_COMP_ID_USER1 .. USER75, privately managed): both processes echo the requester in their
+COMMAND_ACK, so an ACK is matched to its request by command *and* component -- a late ACK
+of an earlier request (one of its resends answered first) can never answer the next one,
+even of the same command. 75 ids: a request's ACK would have to come 75 requests late."""
+
 NOTICE_RESEND_MIN_S = 0.02
 """Floor of the hold's resend interval while the plant flies to it [s]: the notice is
 awaited for as long as the flight to the hold takes, so the hold is repeated at most this
@@ -303,6 +312,12 @@ class _Link:
         self.statustexts: list[str] = []
         self.holds: list[int] = []  # time_usec of HOLD notices
         self.rtt = _RoundTrip()
+        self._requests = 0
+
+    def request_compid(self) -> int:
+        """The component id of the next request (:data:`REQUEST_COMPIDS`, in turn)."""
+        self._requests += 1
+        return REQUEST_COMPIDS[self._requests % len(REQUEST_COMPIDS)]
 
     def _seen(self, ev: Any) -> None:
         from gcs_tools.link.protocol import NamedInt, StatusText
@@ -341,26 +356,31 @@ class _Link:
         return ev
 
     def command(self, proto: Any, cmd: int, params: list[float], timeout_s: float,
-                what: str) -> Any:
-        """A COMMAND_LONG, resent with ``confirmation`` raised until its COMMAND_ACK."""
+                what: str, compid: int | None = None) -> Any:
+        """A COMMAND_LONG from component ``compid`` (default: the next request's), resent
+        with ``confirmation`` raised until the COMMAND_ACK of that command to that
+        component."""
         from gcs_tools.link.protocol import Ack
 
+        rid = self.request_compid() if compid is None else compid
         return self._retried(
-            lambda attempt: proto.send_command_long(cmd, params, min(attempt, 255)),
-            lambda e: isinstance(e, Ack) and e.command == cmd and not self.copies.repeat,
+            lambda attempt: proto.send_command_long(cmd, params, min(attempt, 255), rid),
+            lambda e: (isinstance(e, Ack) and e.command == cmd and e.target_component == rid
+                       and not self.copies.repeat),
             self.rtt.rto_s, timeout_s, what)
 
     def set_hold(self, t_usec: int | None, timeout_s: float) -> None:
         """Hold the plant at ``t_usec`` (None clears) and wait until it holds there."""
         params = [-1.0 if t_usec is None else t_usec / 1e6]
         self.holds.clear()
+        rid = self.request_compid()
         self.command(self.plant, MAV_CMD_HOLD, params, _ack_timeout(timeout_s),
-                     "the plant's hold ACK")
+                     "the plant's hold ACK", rid)
         if t_usec is None:
             return
         self._retried(
             lambda attempt: self.plant.send_command_long(MAV_CMD_HOLD, params,
-                                                         min(attempt + 1, 255)),
+                                                         min(attempt + 1, 255), rid),
             lambda _e: t_usec in self.holds, max(self.rtt.rto_s, NOTICE_RESEND_MIN_S),
             timeout_s, f"the plant to reach t = {t_usec / 1e6:g} s")
 

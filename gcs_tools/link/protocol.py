@@ -193,6 +193,12 @@ class Ack:
 
     command: int
     result: int
+    target_system: int = field(default=0, compare=False)
+    """The requester the ACK answers (the command's sender, as the MAVLink command protocol
+    echoes it; 0: not said)."""
+    target_component: int = field(default=0, compare=False)
+    """The requesting component (see :meth:`GcsProtocol.send_command_long`'s
+    ``source_compid``: a request id the ACK echoes)."""
 
     @property
     def accepted(self) -> bool:
@@ -427,13 +433,23 @@ class GcsProtocol:
         return self.target if self.target is not None else (1, 1)
 
     def send_command_long(self, command: int, params: Iterable[float],
-                          confirmation: int = 0) -> None:
+                          confirmation: int = 0, source_compid: int | None = None) -> None:
+        """A COMMAND_LONG to the vehicle. ``source_compid``: send it as that component of
+        this station (default: the station's own): the responder echoes the sender in its
+        COMMAND_ACK (``Ack.target_component``), so a component id per outstanding request
+        tells which request an ACK answers."""
         p = [float(x) for x in params]
         if len(p) > 7:
             raise ValueError("COMMAND_LONG has 7 parameters")
         p += [0.0] * (7 - len(p))
         s, c = self._tgt()
-        self._codec.command_long_send(s, c, command, confirmation, *p)
+        own = self._codec.srcComponent
+        if source_compid is not None:
+            self._codec.srcComponent = source_compid
+        try:
+            self._codec.command_long_send(s, c, command, confirmation, *p)
+        finally:
+            self._codec.srcComponent = own
 
     def send_request_heartbeat(self) -> None:
         """MAV_CMD_REQUEST_MESSAGE(HEARTBEAT) to any vehicle: an autopilot that answers it
@@ -568,7 +584,8 @@ class GcsProtocol:
             self._vehicle_errors = int(m.errors_comm)
             self._vehicle_rate = m.drop_rate_comm / 10000.0
         elif kind == "COMMAND_ACK":
-            event = Ack(int(m.command), int(m.result))
+            event = Ack(int(m.command), int(m.result), int(getattr(m, "target_system", 0)),
+                        int(getattr(m, "target_component", 0)))
         elif kind == "STATUSTEXT":
             event = self._statustext(m, now)
         elif kind == "PARAM_VALUE":
