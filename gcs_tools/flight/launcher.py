@@ -20,7 +20,9 @@ command time ``T`` (in order) the launcher
 2. sends the entries due at ``T`` to the autopilot (COMMAND_LONG, one per datagram, each
    awaited: COMMAND_ACK; a refusal stops the run with the ACK result and the STATUSTEXT
    reason); holds and commands are resent on an adaptive timeout (:class:`_Link`), so a
-   lossy, duplicating or reordering link costs time, never a different record;
+   lossy, duplicating or reordering link costs time, never a different record; each
+   request goes out from a component id of its own (:data:`REQUEST_COMPIDS`) that its ACK
+   echoes, so a late ACK of an earlier request never answers a later one;
 3. moves the hold on, which releases the sample at ``T``.
 
 At ``T = 0`` the autopilot must have taken its references from the first sample (the offline
@@ -54,7 +56,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -82,7 +84,7 @@ from gcs_tools.flight.simulate import (
     trim_scenario,
 )
 
-__all__ = ["LaunchConfig", "LaunchError", "launch"]
+__all__ = ["LISTENING", "LaunchConfig", "LaunchError", "launch", "read_listening"]
 
 HOST = "127.0.0.1"
 
@@ -115,6 +117,24 @@ class LaunchConfig:
     launcher's hold session), ``"autopilot"`` (its ground-station session) or ``"sim"`` (the
     autopilot's ``--sim``); None: the process itself. The link tests put fault relays
     there."""
+
+
+LISTENING = re.compile(r"listening on ([0-9.]+):(\d+)")
+"""``f16-sitl serve``'s start-up line on stderr (group 1: host, group 2: port)."""
+
+
+def read_listening(lines: Iterable[str]) -> tuple[str, int]:
+    """The address in the plant's start-up line, reading ``lines`` (its stderr, a line
+    iterator) up to it; :class:`LaunchError` when they end first. THE wait for a plant's port
+    of the launcher, the benchmarks and the tests (``_Proc.listening`` for a collected
+    stderr; :data:`LISTENING` for a caller that collects lines its own way)."""
+    seen: list[str] = []
+    for line in lines:
+        m = LISTENING.search(line)
+        if m:
+            return m.group(1), int(m.group(2))
+        seen.append(line.rstrip("\n"))
+    raise LaunchError("f16-sitl exited before it was listening:\n  " + "\n  ".join(seen[-8:]))
 
 
 class _Proc:
@@ -157,6 +177,11 @@ class _Proc:
                 if left <= 0:
                     raise LaunchError(f"{self.name} did not start within {timeout_s:g} s")
                 self._cond.wait(min(left, 0.1))
+
+    def listening(self, timeout_s: float) -> tuple[str, int]:
+        """The plant's address from its start-up line (:data:`LISTENING`)."""
+        m = self.wait_for(LISTENING, timeout_s)
+        return m.group(1), int(m.group(2))
 
     def stop(self, timeout_s: float) -> int | None:
         """SIGTERM, wait, SIGKILL as a last resort; the exit status."""
@@ -242,6 +267,13 @@ class _NoCopies:
         pass
 
 
+REQUEST_COMPIDS = range(25, 100)
+"""Component ids the launcher sends its requests from, one per request in turn (MAVLink's
+MAV_COMP_ID_USER1 .. USER75, privately managed): both processes echo the requester in their
+COMMAND_ACK, so an ACK is matched to its request by command *and* component -- a late ACK
+of an earlier request (one of its resends answered first) can never answer the next one,
+even of the same command. 75 ids: a request's ACK would have to come 75 requests late."""
+
 NOTICE_RESEND_MIN_S = 0.02
 """Floor of the hold's resend interval while the plant flies to it [s]: the notice is
 awaited for as long as the flight to the hold takes, so the hold is repeated at most this
@@ -281,6 +313,12 @@ class _Link:
         self.statustexts: list[str] = []
         self.holds: list[int] = []  # time_usec of HOLD notices
         self.rtt = _RoundTrip()
+        self._requests = 0
+
+    def request_compid(self) -> int:
+        """The component id of the next request (:data:`REQUEST_COMPIDS`, in turn)."""
+        self._requests += 1
+        return REQUEST_COMPIDS[self._requests % len(REQUEST_COMPIDS)]
 
     def _seen(self, ev: Any) -> None:
         from gcs_tools.link.protocol import NamedInt, StatusText
@@ -319,26 +357,31 @@ class _Link:
         return ev
 
     def command(self, proto: Any, cmd: int, params: list[float], timeout_s: float,
-                what: str) -> Any:
-        """A COMMAND_LONG, resent with ``confirmation`` raised until its COMMAND_ACK."""
+                what: str, compid: int | None = None) -> Any:
+        """A COMMAND_LONG from component ``compid`` (default: the next request's), resent
+        with ``confirmation`` raised until the COMMAND_ACK of that command to that
+        component."""
         from gcs_tools.link.protocol import Ack
 
+        rid = self.request_compid() if compid is None else compid
         return self._retried(
-            lambda attempt: proto.send_command_long(cmd, params, min(attempt, 255)),
-            lambda e: isinstance(e, Ack) and e.command == cmd and not self.copies.repeat,
+            lambda attempt: proto.send_command_long(cmd, params, min(attempt, 255), rid),
+            lambda e: (isinstance(e, Ack) and e.command == cmd and e.target_component == rid
+                       and not self.copies.repeat),
             self.rtt.rto_s, timeout_s, what)
 
     def set_hold(self, t_usec: int | None, timeout_s: float) -> None:
         """Hold the plant at ``t_usec`` (None clears) and wait until it holds there."""
         params = [-1.0 if t_usec is None else t_usec / 1e6]
         self.holds.clear()
+        rid = self.request_compid()
         self.command(self.plant, MAV_CMD_HOLD, params, _ack_timeout(timeout_s),
-                     "the plant's hold ACK")
+                     "the plant's hold ACK", rid)
         if t_usec is None:
             return
         self._retried(
             lambda attempt: self.plant.send_command_long(MAV_CMD_HOLD, params,
-                                                         min(attempt + 1, 255)),
+                                                         min(attempt + 1, 255), rid),
             lambda _e: t_usec in self.holds, max(self.rtt.rto_s, NOTICE_RESEND_MIN_S),
             timeout_s, f"the plant to reach t = {t_usec / 1e6:g} s")
 
@@ -381,7 +424,6 @@ def _autopilot_argv(cfg: LaunchConfig, plant: tuple[str, int], log: Path,
             *(["--controller", controller] if controller != "backstepping" else [])]
 
 
-_LISTEN = re.compile(r"listening on ([0-9.]+):(\d+)")
 _GCS_PORT = re.compile(r"ground-station port ([0-9.]+):(\d+)")
 
 
@@ -416,8 +458,7 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
         plant = _Proc("f16-sitl", _plant_argv(cfg, scenario, plant_log,
                                               write_environment(scenario, logs_dir)))
         procs.append(plant)
-        m = plant.wait_for(_LISTEN, cfg.start_timeout_s)
-        plant_addr = (m.group(1), int(m.group(2)))
+        plant_addr = plant.listening(cfg.start_timeout_s)
         route = cfg.route or (lambda _name, addr: addr)
         ap = _Proc("f16-autopilot", _autopilot_argv(cfg, route("sim", plant_addr), ap_log,
                                                     scenario.controller))
@@ -527,60 +568,125 @@ def _send(link: _Link, cmd: Any, timeout_s: float) -> tuple[str, str]:
     return name, " ".join(link.statustexts)
 
 
-def _read_log(path: Path) -> tuple[tuple[str, ...], dict[int, Any]]:
-    """A process's float64 step log: (columns, time_usec -> row)."""
+def _read_log(path: Path) -> tuple[tuple[str, ...], Any, dict[int, int]]:
+    """A process's float64 step log: (columns, rows, time_usec -> index of its last row)."""
+    import numpy as np
+
     from autopilot.protocol.binlog import read_binary_log
 
     if not path.exists() or path.stat().st_size == 0:
-        return (), {}
+        return (), np.empty((0, 0)), {}
     columns, rows = read_binary_log(path)
-    return columns, {int(t): r for t, r in zip(rows[:, 0].tolist(), rows, strict=True)}
+    return columns, rows, {int(t): i for i, t in enumerate(rows[:, 0].tolist())}
 
 
 def _merge(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_deg: float,
            params: Any, plans: list[Any], applied: list[AppliedCommand], plant_log: Path,
            ap_log: Path, n_rows: int, rows_expected: int, completed: bool
            ) -> SimulationResult:
-    """The record from the two logs, with simulate's column code."""
-    import numpy as np
-
+    """The record from the two logs: whole columns at once (:func:`_fill_columns`), checked
+    against simulate's per-row column code."""
     from autopilot.protocol import CustomMode
 
-    plant_outputs = plant_outputs_of(scenario)
-    p_cols, plant_rows = _read_log(plant_log)
-    a_cols, ap_rows = _read_log(ap_log)
-    nx = sum(1 for c in p_cols if c.startswith("x"))
-    nu = sum(1 for c in p_cols if c.startswith("u"))  # controls, then the wind with a sky
-    a_index = {c: i for i, c in enumerate(a_cols)}
-    val_cols = [(c, a_index[c]) for c in a_cols if c not in ("time_usec", "mode")]
-    cmd_cols = [(c[4:], i) for c, i in val_cols if c.startswith("cmd_")]
-    wire_cols = [a_index[f"nav_{f}"] for f in WIRE_FIELDS] if a_cols else []
-    mode_col = a_index.get("mode", 0)
+    p_cols, p_rows, p_at = _read_log(plant_log)
+    a_cols, a_rows, a_at = _read_log(ap_log)
+    p_idx: list[int] = []
+    a_idx: list[int] = []
+    for k in range(min(n_rows, rows_expected)):  # rows up to the first step either lacks
+        t_us = k * CONTROL_PERIOD_USEC
+        pi, ai = p_at.get(t_us), a_at.get(t_us)
+        if pi is None or ai is None:
+            break
+        p_idx.append(pi)
+        a_idx.append(ai)
+    rows = len(p_idx)
+    if completed and rows != n_rows:
+        raise LaunchError(f"the logs hold {rows} of {n_rows} rows (plant {len(p_at)}, "
+                          f"autopilot {len(a_at)})")
     data, wire = new_record(n_rows)
     modes: list[str] = []
-    rows = 0
-    for k in range(min(n_rows, rows_expected)):
-        t_us = k * CONTROL_PERIOD_USEC
-        pr, ar = plant_rows.get(t_us), ap_rows.get(t_us)
-        if pr is None or ar is None:
-            break
-        x, u = pr[1:1 + nx].copy(), pr[1 + nx:1 + nx + nu].copy()  # u: 10 with a sky
-        fill_plant_columns(data[k], x, u, plant_outputs(x, u, params))
-        if scenario.disturbed:
-            fill_wind_columns(data[k], x, u[4:7] if nu > 4 else np.zeros(3))
-        a = ar.tolist()
-        diag = SimpleNamespace(**{c: a[i] for c, i in val_cols})
-        cmd = SimpleNamespace(**{c: a[i] for c, i in cmd_cols})
-        fill_autopilot_columns(data[k], t_us / 1e6, diag, cmd)
-        wire[k, :] = [a[i] for i in wire_cols]
-        modes.append(CustomMode(int(a[mode_col])).name)
-        rows += 1
-    if completed and rows != n_rows:
-        raise LaunchError(f"the logs hold {rows} of {n_rows} rows (plant {len(plant_rows)}, "
-                          f"autopilot {len(ap_rows)})")
+    if rows:
+        pr, ar = p_rows[p_idx], a_rows[a_idx]
+        _fill_columns(scenario, params, p_cols, pr, a_cols, ar, data, wire)
+        a_index = {c: i for i, c in enumerate(a_cols)}
+        names = {m: CustomMode(m).name for m in set(ar[:, a_index.get("mode", 0)].astype(int)
+                                                     .tolist())}
+        modes = [names[m] for m in ar[:, a_index.get("mode", 0)].astype(int).tolist()]
     specs = _specs(plans, applied, Path(str(ap_log) + ".commands.jsonl"))
     return build_result(scenario, trim_summary, alpha_trim_deg, data, wire, modes, applied,
                         specs, rows, completed)
+
+
+def _fill_columns(scenario: Scenario, params: Any, p_cols: tuple[str, ...], pr: Any,
+                  a_cols: tuple[str, ...], ar: Any, data: Any, wire: Any) -> None:
+    """``data[:n]``, ``wire[:n]`` from the ``n`` matched plant rows ``pr`` and autopilot rows
+    ``ar``, bit for bit what simulate's per-row column code writes: the autopilot's columns
+    through ``fill_autopilot_columns`` itself (products of whole columns are the products of
+    their elements), the plant's with :func:`_plant_block`; the first and last rows are
+    then recomputed with the per-row code and must agree (else every row is, so that a
+    change of simulate's columns can never make the launcher's record differ)."""
+    import numpy as np
+
+    plant_outputs = plant_outputs_of(scenario)
+
+    n = len(pr)
+    nx = sum(1 for c in p_cols if c.startswith("x"))
+    nu = sum(1 for c in p_cols if c.startswith("u"))  # controls, then the wind with a sky
+    xs, us = pr[:, 1:1 + nx], pr[:, 1 + nx:1 + nx + nu]
+    ys = np.array([plant_outputs(x, u, params) for x, u in zip(xs, us, strict=True)])
+    a_index = {c: i for i, c in enumerate(a_cols)}
+    val_cols = [(c, a_index[c]) for c in a_cols if c not in ("time_usec", "mode")]
+    cols_t = ar.T
+    diag = SimpleNamespace(**{c: cols_t[i] for c, i in val_cols})
+    cmd = SimpleNamespace(**{c[4:]: cols_t[i] for c, i in val_cols if c.startswith("cmd_")})
+    t_s = np.arange(n) * CONTROL_PERIOD_USEC / 1e6
+    block = data[:n].T
+    fill_autopilot_columns(block, t_s, diag, cmd)  # type: ignore[arg-type]  # columns
+    _plant_block(block, xs.T, us.T, ys.T)
+    wire[:n, :] = ar[:, [a_index[f"nav_{f}"] for f in WIRE_FIELDS]]
+
+    def row_by_row(k: int, row: Any) -> None:
+        x, u = xs[k].copy(), us[k].copy()
+        fill_plant_columns(row, x, u, plant_outputs(x, u, params))
+        if scenario.disturbed:
+            fill_wind_columns(row, x, u[4:7] if nu > 4 else np.zeros(3))
+        a = ar[k].tolist()
+        one_cmd = SimpleNamespace(**{c[4:]: a[i] for c, i in val_cols if c.startswith("cmd_")})
+        fill_autopilot_columns(row, k * CONTROL_PERIOD_USEC / 1e6,
+                               SimpleNamespace(**{c: a[i] for c, i in val_cols}), one_cmd)
+
+    if scenario.disturbed:  # the wind columns (math.hypot is not numpy's): row by row
+        for k in range(n):
+            fill_wind_columns(data[k], xs[k], us[k, 4:7] if nu > 4 else np.zeros(3))
+    for k in {0, n - 1}:
+        row = np.full(data.shape[1], np.nan)
+        row_by_row(k, row)
+        if row.tobytes() != data[k].tobytes():
+            for j in range(n):
+                row_by_row(j, data[j])
+            return
+
+
+def _plant_block(block: Any, x: Any, u: Any, y: Any) -> None:
+    """``fill_plant_columns`` on whole columns (``block``: the record's columns, transposed;
+    ``x``, ``u``, ``y``: states, controls, outputs, one column per row). The per-row code
+    reads of ``u`` only the throttle, clipped with ``min``/``max`` of scalars: it is given a
+    placeholder in range, then the column is clipped as ``min(max(v, 0.0), 1.0)`` clips
+    (the same comparisons, so NaN and -0.0 come out as they do there)."""
+    import numpy as np
+
+    from sitl.state import U_THROTTLE
+
+    fill_plant_columns(block, x, np.full(len(u), 0.5), y)
+    v = u[U_THROTTLE]
+    v = np.where(0.0 > v, 0.0, v)  # max(v, 0.0): 0.0 only when 0.0 > v
+    block[_throttle_column()] = np.where(1.0 < v, 1.0, v)  # min(v, 1.0): 1.0 only when 1.0 < v
+
+
+def _throttle_column() -> int:
+    from gcs_tools.flight.simulate import COLUMNS
+
+    return [c for c in COLUMNS if c != "mode"].index("throttle")
 
 
 def _executed(record: dict[str, Any]) -> bool:
