@@ -1,6 +1,8 @@
-"""Offline closed-loop real-time factor against JSBSim's open-loop F-16, whole processes.
+"""Offline closed-loop real-time factor against JSBSim's open-loop F-16, whole processes,
+and the batch kernel's throughput.
 
-    .venv/bin/python benchmarks/bench_closed_loop.py [--repeats 5]
+    .venv/bin/python benchmarks/bench_closed_loop.py [--repeats 5] [--aircraft 200]
+        [--seconds 60] [--threads 2]
 
 Each repeat runs, as separate processes and in the same run: (a) ``f16-gcs simulate`` on
 ``benchmarks/scenarios/long-300s.yaml`` (300 s of flight: plant, wire encode/decode and the
@@ -35,6 +37,41 @@ for _ in range(n):
 """
 
 
+BATCH = """
+import itertools, sys, time
+import yaml
+from gcs_tools.flight.batch import fly_many
+from gcs_tools.flight.scenario import parse_scenario
+from gcs_tools.flight.simulate import SimulationResult, simulate_python
+
+n, seconds, root = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
+docs = [yaml.safe_load(open(f"{root}/scenarios/paper-{p}.yaml")) for p in
+        ("attitude", "load-factor", "altitude", "velocity")]
+grid = itertools.product(range(5), (0.0, 5.0, -5.0), range(4))
+scenarios, ds = [], []
+for i, (jx, dv, p) in zip(range(n), itertools.cycle(grid)):
+    cmds = [c for c in docs[p]["commands"] if c["at_s"] <= seconds]
+    ds.append(dict(docs[p], name=f"run-{i}", duration_s=seconds, commands=cmds,
+                   aircraft={"aero": "hifi", "xcg": 0.30 + 0.02 * jx},
+                   trim=dict(docs[p]["trim"], airspeed_mps=docs[p]["trim"]["airspeed_mps"] + dv)))
+    scenarios.append(parse_scenario(ds[-1]))
+fly_many(scenarios[:2])  # warm: numba cache, imports, threads
+t0 = time.perf_counter()
+results = fly_many(scenarios)
+wall = time.perf_counter() - t0
+steps = sum(r.rows for r in results if isinstance(r, SimulationResult))
+ok = sum(isinstance(r, SimulationResult) and r.completed for r in results)
+short_s = min(seconds, 10.0)
+short = parse_scenario(dict(ds[min(1, n - 1)], duration_s=short_s,
+                            commands=[c for c in ds[min(1, n - 1)]["commands"]
+                                      if c["at_s"] <= short_s]))
+t0 = time.perf_counter()
+rows = simulate_python(short).rows
+py_rate = rows / (time.perf_counter() - t0)
+print(f"{n} {ok} {steps} {wall} {py_rate}")
+"""
+
+
 def timed(cmd: list[str]) -> float:
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -44,6 +81,11 @@ def timed(cmd: list[str]) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--aircraft", type=int, default=200,
+                        help="aircraft of the batch figure (0: skip it)")
+    parser.add_argument("--seconds", type=float, default=60.0,
+                        help="flight time of each aircraft of the batch [s]")
+    parser.add_argument("--threads", type=int, default=2, help="numba threads of the batch")
     args = parser.parse_args()
     scenario = HERE / "scenarios" / "long-300s.yaml"
     ours, theirs = [], []
@@ -59,6 +101,26 @@ def main() -> None:
     print(f"ours, f16-gcs simulate (closed loop): {a:6.2f} s wall, real-time factor {300 / a:.1f}")
     print(f"JSBSim F-16 open loop              : {b:6.2f} s wall, real-time factor {300 / b:.1f}")
     print(f"ratio JSBSim / ours                : {b / a:6.2f}  (goal >= 1)")
+    if args.aircraft > 0:
+        batch(args.aircraft, args.seconds, args.threads)
+
+
+def batch(n: int, seconds: float, threads: int) -> None:
+    """The batch throughput figure (see the module docstring)."""
+    import os
+
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+    line = subprocess.run([sys.executable, "-c", BATCH, str(n), str(seconds),
+                           str(HERE.parent)], check=True, capture_output=True, text=True,
+                          env=env).stdout.split()
+    runs, ok, steps, wall, py_rate = int(line[0]), int(line[1]), int(line[2]), *map(
+        float, line[3:])
+    rate = steps / wall
+    print(f"batch fly_many: {runs} aircraft x {seconds:g} s ({ok} completed), {threads} "
+          f"threads: {steps} control steps in {wall:.2f} s = {rate:,.0f} steps/s "
+          f"(goal >= 100,000)")
+    print(f"Python loop (simulate_python), one flight: {py_rate:,.0f} steps/s; batch / Python "
+          f"= {rate / py_rate:.1f}")
 
 
 if __name__ == "__main__":

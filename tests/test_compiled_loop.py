@@ -193,3 +193,39 @@ def test_constants_agree_with_simulate() -> None:
     assert kn._G0 == sim._G0
     assert set(kn.PLANT_COLUMNS) | {c for c, _, _ in (
         (sim._NUMERIC[j], n, s) for j, n, s in sim._DIAG_COLUMNS)} | {"mode"} == set(sim.COLUMNS)
+
+
+def test_trim_cache_gives_the_solvers_trim(tmp_path: Path, monkeypatch) -> None:
+    """A remembered trim (memory, disk, a corrupt entry solved again) is the solver's bit for
+    bit; off, nothing is written."""
+    from gcs_tools.flight import trim_cache as tc
+
+    params = build_params()
+    target = TrimTarget(3000.0, 190.0)
+    ref = trim(target, params=params)
+    monkeypatch.setenv("F16_TRIM_CACHE", str(tmp_path))
+    tc._MEMORY.clear()
+
+    def same(r: Any) -> None:
+        assert same_floats(r.state, ref.state) and same_floats(r.controls, ref.controls)
+        for k in tc._SCALARS:
+            assert getattr(r, k) == getattr(ref, k), k
+
+    same(tc.cached_trim(target, None, params))  # solved, stored
+    (entry,) = tmp_path.glob("*.json")
+    tc._MEMORY.clear()
+    same(tc.cached_trim(target, None, params))  # from disk
+    entry.write_text("{not json")
+    tc._MEMORY.clear()
+    same(tc.cached_trim(target, None, params))  # corrupt: solved again
+    other = params.copy()
+    other[0] += 1.0  # another plant (aero model index): another key
+    assert tc._key(target, other) != tc._key(target, params)
+    monkeypatch.setenv("F16_TRIM_CACHE", "off")
+    assert tc.cache_dir() is None
+    tc._MEMORY.clear()
+    for p in tmp_path.glob("*.json"):
+        p.unlink()
+    same(tc.cached_trim(target, None, params))
+    assert not list(tmp_path.glob("*.json"))
+    tc._MEMORY.clear()

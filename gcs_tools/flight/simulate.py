@@ -25,6 +25,7 @@ import json
 import math
 import sys
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -270,21 +271,31 @@ def trim_scenario(scenario: Scenario) -> tuple[np.ndarray, Any, float]:
 
     With an ``uncertainty:`` section the plant (and so its trim) is the erroneous one, as
     ``f16-sitl serve --environment`` builds it; the on-board model stays nominal."""
+    from gcs_tools.flight.trim_cache import cached_trim
     from sitl.mass import MassProperties
-    from sitl.plant import PlantConfig, build_params
-    from sitl.trim import TrimError, TrimTarget, trim
+    from sitl.plant import PlantConfig
+    from sitl.trim import TrimError, TrimTarget
 
     config = PlantConfig(aero=scenario.aircraft.aero,
                          mass=MassProperties(x_cg=scenario.aircraft.xcg))
     if scenario.uncertainty is not None:
         config = scenario.uncertainty.plant_config(config)
-    params = build_params(config)
+    params = _plant_params(config).copy()
     try:
-        tr = trim(TrimTarget(scenario.trim.altitude_m, scenario.trim.airspeed_mps), config,
-                  params)
+        tr = cached_trim(TrimTarget(scenario.trim.altitude_m, scenario.trim.airspeed_mps),
+                         config, params)
     except TrimError as e:
         raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}") from None
     return params, tr, tr.alpha_rad * RAD_TO_DEG
+
+
+@lru_cache(maxsize=32)
+def _plant_params(config: Any) -> np.ndarray:
+    """``sitl.plant.build_params(config)``, built once per configuration in a process (it
+    reads the tables' JSON: ~50 ms); callers take a copy."""
+    from sitl.plant import build_params
+
+    return build_params(config)
 
 
 def plant_environment(scenario: Scenario, params: np.ndarray) -> Any:
