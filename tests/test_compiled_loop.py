@@ -229,3 +229,18 @@ def test_trim_cache_gives_the_solvers_trim(tmp_path: Path, monkeypatch) -> None:
     same(tc.cached_trim(target, None, params))
     assert not list(tmp_path.glob("*.json"))
     tc._MEMORY.clear()
+
+
+def test_still_air_wind_columns_are_fill_wind_columns() -> None:
+    """The compiled ground velocity (used when this machine's numpy agrees, which the probe
+    checks) fills the columns fill_wind_columns fills, bit for bit."""
+    rng = np.random.default_rng(5)
+    states = rng.normal(size=(300, 19))
+    states[:, 3:6] *= 200.0
+    states[:, 6:10] *= rng.uniform(0.9, 1.1, size=(300, 1))
+    got, ref = sim.new_record(300)[0], sim.new_record(300)[0]
+    kn.fill_still_air_wind_columns(got, states)
+    for j in range(300):
+        sim.fill_wind_columns(ref[j], states[j], np.zeros(3))
+    assert same_floats(got, ref)
+    assert isinstance(kn.ground_velocity_matches_numpy(), bool)

@@ -33,10 +33,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import cache
 from typing import TYPE_CHECKING, Any
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from autopilot import protocol
 from autopilot.control import law
@@ -46,6 +50,7 @@ from autopilot.nav import NavState
 from autopilot.protocol import wire as fp
 from autopilot.units import DEG_TO_RAD
 from sitl import sensors as sn
+from sitl.eom import dcm_nb
 from sitl.plant import (
     Y_AERO_OOR,
     Y_ALPHA,
@@ -370,6 +375,78 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
     return k, FINISHED
 
 
+@intrinsic
+def _fma(typingctx, a, b, c):  # noqa: ARG001 - numba's intrinsic signature
+    """``a * b + c`` rounded once (LLVM ``llvm.fma.f64``)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # noqa: ARG001
+        d = ir.DoubleType()
+        f = cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]),
+                                           "llvm.fma.f64")
+        return builder.call(f, args)
+
+    return sig, codegen
+
+
+@nb.njit(cache=True)
+def ground_velocity_ne(states):
+    """``(C_nb v_b)[:2]`` per row of true states, as ``simulate.fill_wind_columns`` computes
+    it with numpy: q / ``np.linalg.norm(q)`` (OpenBLAS ddot: a plain sum for four
+    elements) and the 3x3 ``@`` (OpenBLAS's dgemv kernel on this machine: b y, then a x,
+    then c z, fused). The order is the BLAS build's and CPU's, so
+    :func:`ground_velocity_matches_numpy` checks it in each process before it is used."""
+    out = np.empty((states.shape[0], 2))
+    for k in range(states.shape[0]):
+        x = states[k]
+        n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+        d = dcm_nb(x[6] / n, x[7] / n, x[8] / n, x[9] / n)
+        for i in range(2):
+            out[k, i] = _fma(d[3 * i + 2], x[5], _fma(d[3 * i], x[3], d[3 * i + 1] * x[4]))
+    return out
+
+
+@cache
+def ground_velocity_matches_numpy() -> bool:
+    """True when :func:`ground_velocity_ne` is ``fill_wind_columns``' numpy arithmetic bit
+    for bit here (2000 random states, near-unit and unnormalised quaternions); else the
+    wind columns are filled row by row in Python."""
+    rng = np.random.default_rng(20261217)
+    states = rng.normal(size=(2000, 19))
+    states[:, 3:6] *= 250.0
+    states[1000:, 6:10] *= rng.uniform(0.5, 2.0, size=(1000, 1))
+    got = ground_velocity_ne(states)
+    for k in range(states.shape[0]):
+        x = states[k]
+        q = x[6:10] / np.linalg.norm(x[6:10])
+        v_n = np.array(dcm_nb(q[0], q[1], q[2], q[3])).reshape(3, 3) @ x[3:6]
+        if v_n[0] != got[k, 0] or v_n[1] != got[k, 1]:
+            return False
+    return True
+
+
+def fill_still_air_wind_columns(data: np.ndarray, states: np.ndarray) -> None:
+    """``simulate.fill_wind_columns(data[j], states[j], zeros)`` for every row, with the
+    ground velocity compiled when it is numpy's bit for bit (hypot and atan2 stay Python's
+    ``math``: CPython's hypot is its own algorithm)."""
+    from gcs_tools.flight import simulate as sim
+
+    if not ground_velocity_matches_numpy():
+        still = np.zeros(3)
+        for j in range(states.shape[0]):
+            sim.fill_wind_columns(data[j], states[j], still)
+        return
+    col = sim._COL
+    v = ground_velocity_ne(states).tolist()
+    data[:, col["wind_n_mps"]] = 0.0
+    data[:, col["wind_e_mps"]] = 0.0
+    data[:, col["wind_d_mps"]] = 0.0
+    data[:, col["ground_speed_mps"]] = [math.hypot(a, b) for a, b in v]
+    data[:, col["course_deg"]] = [math.atan2(b, a) * RAD_TO_DEG for a, b in v]
+    data[:, col["north_m"]] = states[:, 0]
+    data[:, col["east_m"]] = states[:, 1]
+
+
 def nav_state(nav: np.ndarray) -> NavState:
     """The ``NavState`` of decoded fields ``nav`` (``NV_*``), as the decoder builds it."""
     v = nav.tolist()
@@ -536,7 +613,7 @@ class CompiledFleet:
 
     def _continue(self, i: int, k_stop: int, status: int, bar: Any) -> None:
         """Hand aircraft ``i``'s rows back to its Flight, then Python's part of the row."""
-        from gcs_tools.flight.simulate import SimulationError, fill_wind_columns
+        from gcs_tools.flight.simulate import SimulationError
         from sitl.link import MESSAGES_PER_FRAME
 
         f = self.flights[i]
@@ -549,10 +626,8 @@ class CompiledFleet:
                                        self.outs[i])
             f.modes.extend([f.core.targets.mode.name] * n)
             if f.scenario.disturbed:
-                still = np.zeros(3)
                 s0 = self.srow0[i]
-                for j in range(k, k_stop):
-                    fill_wind_columns(f.data[j], self.states[s0 + j], still)
+                fill_still_air_wind_columns(f.data[k:k_stop], self.states[s0 + k:s0 + k_stop])
             f.plant_seq = (f.plant_seq + MESSAGES_PER_FRAME * n) & 0xFF
             f.ap_seq = (f.ap_seq + n) & 0xFF
             if bar is not None:
