@@ -13,6 +13,8 @@ Subcommands:
   over MAVLink as a ground station at exact simulation steps (``gcs_tools.flight.launcher``; wait
   steps are refused), stop both, write the same outputs as ``simulate`` (bit for bit the
   same ``timeseries.csv``) and check the expectations on that record.
+- ``campaign SPEC.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--resume] [--only K]``:
+  a Monte Carlo campaign of offline flights on Dask (``gcs_tools.campaign``).
 - ``record --connect HOST:PORT --out FILE.rrd [--tlog FILE.tlog] [--serve|--spawn]``: be a
   ground station of a running autopilot and record its telemetry to Rerun (and a tlog).
 
@@ -28,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs_tools import gcs_commands, mission_cli
+from gcs_tools.campaign import command as campaign_command
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
 """Where an autopilot sends its telemetry by default
@@ -282,6 +285,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     _add_run(sub)
     _add_record(sub)
+    campaign_command.register(sub)  # campaign SPEC.yaml --out DIR ...
     gcs_commands.register(sub)  # status, mode, altitude, speed, attitude, nz, param, ...
     mission_cli.register(sub)  # mission upload FILE | download [--out FILE] | clear
     return parser
