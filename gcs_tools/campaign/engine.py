@@ -169,7 +169,8 @@ def _client(cfg: EngineConfig) -> tuple[Any, Any]:
         return client, None
     n = cfg.workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                           silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
