@@ -177,3 +177,48 @@ def test_example_specs_are_valid() -> None:
         assert all(check_resolution(resolve_run(c, k)) is None for k in range(min(8, c.spec.runs)))
     assert sizes["robustness-paper"] >= 1000
     assert {"robustness-paper", "turbulence", "envelope"} <= set(sizes)
+
+
+def test_resume_reuses_a_record_only_for_the_same_scenario(tmp_path: Path) -> None:
+    from gcs_tools.campaign.engine import document_digest, read_records, write_record
+
+    c = parse_campaign(spec(runs=2))
+    runs = resolve_runs(c)
+    digests = [document_digest(r.document) for r in runs]
+    for r in runs:
+        write_record(tmp_path, {"run": r.run, "scenario_sha256": digests[r.run], "metrics": None,
+                                "error": "x", "time_flight_s": 0.0})
+    assert sorted(read_records(tmp_path, digests)) == [0, 1]
+    changed = resolve_runs(parse_campaign(spec(runs=2, seed=9)))  # another spec, same DIR
+    assert read_records(tmp_path, [document_digest(r.document) for r in changed]) == {}
+    (tmp_path / "1" / "record.json").write_text("{half a rec")  # unreadable: not finished
+    assert sorted(read_records(tmp_path, digests)) == [0]
+
+
+def test_table_summary_and_plots_from_records(tmp_path: Path) -> None:
+    """Judging works on records alone: an envelope grid where some trims failed."""
+    import pyarrow as pa
+
+    from gcs_tools.campaign.plots import write_plots
+    from gcs_tools.campaign.results import judge, summary, table
+
+    c = parse_campaign(spec(runs=4, vary={"trim.altitude_m": {"grid": [1000, 9000]},
+                                          "trim.airspeed_mps": {"grid": [150, 250]}},
+                            targets={"final": {"metric": "steps.0.final_abs_error_m",
+                                               "max": 1.0}}))
+    runs = resolve_runs(c)
+    records = {r.run: {"run": r.run, "metrics": {"steps": [{"final_abs_error_m": 0.5 * r.run}]},
+                       "error": None, "time_flight_s": 0.1} for r in runs}
+    records[3] = {"run": 3, "metrics": None, "error": "cannot trim", "time_flight_s": 0.0}
+    rows, names = judge(c, runs, records)
+    tab = table(c, rows, names)
+    assert tab.column_names == ["run", "seed", "param.trim.altitude_m", "param.trim.airspeed_mps",
+                                "metric.steps.0.final_abs_error_m", "pass.final", "passed",
+                                "error", "time.flight_s"]
+    assert tab.column("passed").to_pylist() == [True, True, True, False]
+    assert tab.schema.field("passed").type == pa.bool_()
+    doc = summary(c, rows, names, {})
+    assert doc["pass_rate"] == 0.75 and doc["targets"]["final"]["worst"][0]["run"] == 3
+    assert doc["sensitivity"]["trim.altitude_m"]["pass_rate_upper_half"] == 0.5
+    files = {p.name for p in write_plots(c, rows, names, tmp_path)}
+    assert {"envelope.png", "pass_rate_trim.altitude_m.png", "scatter_final.png"} <= files

@@ -35,7 +35,7 @@ RECORD_NAME = "record.json"
 TASKS_PER_WORKER = 4
 """Batches per worker when the spec does not fix ``batch_runs`` (a few, so the last ones
 balance across workers)."""
-BATCH_RUNS_MAX = 64
+BATCH_RUNS_MAX = 32
 """Largest automatic batch (progress and Ctrl-C granularity)."""
 
 
@@ -62,10 +62,17 @@ def _fly_batch(scenarios: list[Scenario]) -> list[Any]:
     return out
 
 
+def document_digest(doc: dict[str, Any]) -> str:
+    """SHA-256 of a resolved scenario document (a record is only reused for the same one)."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
 def fly_batch_task(items: list[tuple[int, dict[str, Any]]]) -> list[dict[str, Any]]:
     """A worker's task: ``(run, resolved scenario document)`` pairs -> one record each
-    (``run``, ``metrics`` as written to metrics.json or None, ``error`` or None,
-    ``time_flight_s`` the batch's wall time per run)."""
+    (``run``, ``scenario_sha256`` of the document, ``metrics`` as written to metrics.json or
+    None, ``error`` or None, ``time_flight_s`` the batch's wall time per run)."""
     from gcs_tools.flight.scenario import ScenarioError, parse_scenario
     from gcs_tools.flight.simulate import SimulationError, _json_clean
 
@@ -90,7 +97,7 @@ def fly_batch_task(items: list[tuple[int, dict[str, Any]]]) -> list[dict[str, An
         else:
             records[run] = {"run": run, "metrics": _json_clean(res.metrics), "error": None,
                             "time_flight_s": per_run_s}
-    return [records[run] for run, _ in items]
+    return [dict(records[run], scenario_sha256=document_digest(doc)) for run, doc in items]
 
 
 def write_record(runs_dir: Path, record: dict[str, Any]) -> None:
@@ -102,16 +109,18 @@ def write_record(runs_dir: Path, record: dict[str, Any]) -> None:
     os.replace(tmp, d / RECORD_NAME)
 
 
-def read_records(runs_dir: Path, runs: int) -> dict[int, dict[str, Any]]:
-    """The finished runs' records (unreadable ones are treated as not finished)."""
+def read_records(runs_dir: Path, digests: list[str]) -> dict[int, dict[str, Any]]:
+    """The finished runs' records; unreadable ones, and those of another scenario than
+    ``digests[K]`` (the spec changed since), are treated as not finished."""
     out: dict[int, dict[str, Any]] = {}
-    for k in range(runs):
+    for k, digest in enumerate(digests):
         p = runs_dir / str(k) / RECORD_NAME
         try:
             rec = json.loads(p.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             continue
-        if isinstance(rec, dict) and rec.get("run") == k:
+        if isinstance(rec, dict) and rec.get("run") == k and rec.get(
+                "scenario_sha256") == digest:
             out[k] = rec
     return out
 
@@ -170,7 +179,7 @@ def _client(cfg: EngineConfig) -> tuple[Any, Any]:
     n = cfg.workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                           silence_logs=logging.ERROR)
+                           silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
 
 

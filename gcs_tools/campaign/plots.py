@@ -55,7 +55,8 @@ def _pass_rate_bins(campaign: Campaign, rows: list[Row], key: str
             groups[str(x)].append(r.passed)
     else:
         nums = [float(x) for x in xs]
-        lo, hi = min(nums), max(nums)
+        lo, hi = (dist.uniform[0], dist.uniform[1]) if dist.uniform is not None else (
+            min(nums), max(nums))
         width = (hi - lo) / BINS or 1.0
         edges = [lo + i * width for i in range(BINS + 1)]
         labels = [f"{0.5 * (edges[i] + edges[i + 1]):.4g}" for i in range(BINS)]

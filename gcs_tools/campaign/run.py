@@ -7,6 +7,11 @@ The table and the summary are rebuilt from the records at the end of every invoc
 after Ctrl-C (what finished) and with ``--resume`` (the records already there are kept and
 their runs not flown again). Without ``--resume`` earlier records in DIR are removed first.
 
+``summary.json``'s ``time``: ``cluster_setup_s`` (start or connect until workers are there),
+``flying_s`` (first task sent to last record), ``flight_wall_s`` (the workers' time inside
+the flights, summed) and ``overhead_fraction`` = 1 - flight_wall_s / (flying_s x workers):
+the share of the workers' time not spent flying (scheduling, transfers, idle tails).
+
 ``--only K`` flies run K here (no cluster) and writes its ``timeseries.csv``,
 ``metrics.json`` and figures into ``DIR/runs/K/`` as ``f16-gcs simulate`` does.
 """
@@ -22,6 +27,7 @@ from gcs_tools.campaign.engine import (
     RECORD_NAME,
     EngineConfig,
     Progress,
+    document_digest,
     pending,
     read_records,
     run_engine,
@@ -64,11 +70,13 @@ def run_campaign(campaign: Campaign, out: Path, cfg: EngineConfig, resume: bool 
         write_scenario(campaign, r, runs_dir)
     if not resume:
         _clear_records(runs_dir, campaign.spec.runs)
-    records = read_records(runs_dir, campaign.spec.runs)
+    digests = [document_digest(r.document) for r in specs]
+    records = read_records(runs_dir, digests)
     for r in specs:  # a sample outside the scenario's bounds fails here, without flying
         why = check_resolution(r) if r.run not in records else None
         if why is not None:
-            rec = {"run": r.run, "metrics": None, "error": why, "time_flight_s": 0.0}
+            rec = {"run": r.run, "scenario_sha256": digests[r.run], "metrics": None,
+                   "error": why, "time_flight_s": 0.0}
             write_record(runs_dir, rec)
             records[r.run] = rec
     todo = pending(((r.run, r.document) for r in specs), set(records))
@@ -84,11 +92,17 @@ def run_campaign(campaign: Campaign, out: Path, cfg: EngineConfig, resume: bool 
                         sum(passed_of(r) for r in records.values()), cfg.progress,
                         campaign.spec.name)
     outcome = None
+    flight_s = [0.0]
+
+    def on_record(rec: dict[str, Any]) -> None:
+        flight_s[0] += float(rec.get("time_flight_s", 0.0))
+        progress.update(passed_of(rec))
+
     try:
         if todo:
             if say is not None:
                 say(f"{len(todo)} runs to fly ({len(records)} finished before)")
-            outcome = run_engine(todo, runs_dir, cfg, lambda rec: progress.update(passed_of(rec)))
+            outcome = run_engine(todo, runs_dir, cfg, on_record)
     except KeyboardInterrupt:  # while the cluster started or stopped
         outcome = None
         interrupted = True
@@ -98,8 +112,10 @@ def run_campaign(campaign: Campaign, out: Path, cfg: EngineConfig, resume: bool 
         progress.close()
     timing: dict[str, Any] = {"resolve_s": resolve_s}
     if outcome is not None:
+        busy = outcome.wall_s * outcome.workers
         timing.update(cluster_setup_s=outcome.setup_s, flying_s=outcome.wall_s,
-                      workers=outcome.workers, flown=outcome.flown)
+                      workers=outcome.workers, flown=outcome.flown, flight_wall_s=flight_s[0],
+                      overhead_fraction=1.0 - flight_s[0] / busy if busy > 0 else None)
     doc = write_results(campaign, out, specs, figures, timing, interrupted)
     return CampaignOutcome(doc["runs"], doc["passed"], 0 if outcome is None else outcome.flown,
                            interrupted, [] if outcome is None else outcome.lost, doc)
@@ -109,7 +125,7 @@ def write_results(campaign: Campaign, out: Path, specs: list[RunSpec], figures: 
                   timing: dict[str, Any], interrupted: bool = False) -> dict[str, Any]:
     """Rebuild ``runs.parquet``, ``summary.json`` and the plots from the records."""
     t0 = time.perf_counter()
-    records = read_records(out / "runs", campaign.spec.runs)
+    records = read_records(out / "runs", [document_digest(r.document) for r in specs])
     rows, names = judge(campaign, specs, records)
     write_parquet(table(campaign, rows, names), out / "runs.parquet")
     if figures:
