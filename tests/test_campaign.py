@@ -99,6 +99,8 @@ def test_design_is_seeded_in_the_unit_cube_and_crossed_with_the_grid() -> None:
             same = {(r.params["uncertainty.Cm"], r.params["aircraft.aero"]) for r in runs[k:k + 3]}
             assert len(same) == 1
         assert all(0.8 <= r.params["uncertainty.Cm"] <= 1.2 for r in runs)
+    short, full = (design(parse_campaign(spec(runs=n, vary=vary))) for n in (6, 24))
+    np.testing.assert_array_equal(short, full[:2])  # Sobol: a sequence
     lhs = parse_campaign(spec(runs=10, sampling="lhs", vary={"uncertainty.Cm":
                                                             {"uniform": [0.8, 1.2]}}))
     bins = sorted(int((r.params["uncertainty.Cm"] - 0.8) / 0.04) for r in resolve_runs(lhs))

@@ -73,8 +73,9 @@ def campaign_main(args: argparse.Namespace) -> int:
     try:
         outcome = run_campaign(campaign, args.out, cfg, resume=args.resume,
                                figures=not args.no_figures, say=_say)
-    except OSError as e:
-        _say(f"error: {e}")
+    except OSError as e:  # includes a scheduler that cannot be reached (TimeoutError)
+        where = f" (scheduler {args.scheduler})" if args.scheduler is not None else ""
+        _say(f"error{where}: {type(e).__name__}: {e}")
         return EXIT_FAILED
     s = outcome.summary
     rate = "n/a" if s["pass_rate"] is None else f"{100.0 * s['pass_rate']:.1f} %"

@@ -23,6 +23,7 @@ import json
 import os
 import sys
 import time
+import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -198,7 +199,9 @@ def run_engine(items: list[tuple[int, dict[str, Any]]], runs_dir: Path, cfg: Eng
         t1 = time.perf_counter()
         from distributed import as_completed
 
-        futures = [client.submit(fly_batch_task, b, pure=False, key=f"runs-{b[0][0]}-{b[-1][0]}")
+        token = uuid.uuid4().hex[:8]  # a resumed campaign on the same scheduler: new keys
+        futures = [client.submit(fly_batch_task, b, pure=False,
+                                 key=f"runs-{b[0][0]}-{b[-1][0]}-{token}")
                    for b in batches(items, n_workers, cfg.batch_runs)]
         try:
             for fut in as_completed(futures):

@@ -10,6 +10,11 @@ seed, ``SeedSequence([seed, K])``: it becomes the scenario's ``disturbances.seed
 turbulence and sensor noise streams) when the scenario has a ``disturbances:`` section and
 the spec does not vary that key itself.
 
+A Sobol design is a sequence: the first points of a longer design are the points of a
+shorter one (same seed and keys), so a campaign of fewer runs flies exactly the first runs
+of the longer one, and ``--resume`` of the longer one in the same DIR keeps them (random and
+Latin hypercube designs do not have this property).
+
 The resolved scenario is the experiment's document with the values set: written to
 ``runs/K/scenario.yaml``, ``f16-gcs simulate`` on it flies run K exactly.
 """
