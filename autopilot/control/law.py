@@ -20,9 +20,12 @@ Order inside a step (all at the nav time t_k, then advanced to t_k + dt):
     acceleration limit) and the alpha/beta/phi prefilters; after a mode entry the last
     fed-forward reference acceleration is handed over as a decaying offset; beyond
     |theta| = 80 deg the roll reference follows the aircraft (Assumption 3);
- 5. backstepping law (cancelling ``d2`` as a known disturbance); surface commands clipped
-    to the position limits (the hedge, not the clip, is what keeps the loop consistent with
-    the limits);
+ 5. the inner law selected by ``CTRL_LAW``: backstepping (cancelling ``d2`` as a known
+    disturbance; the default), the gain-scheduled PI-LQR (:mod:`autopilot.control.lqr`) or
+    the two-time-scale NDI (:mod:`autopilot.control.ndi`), on the same references, hedge,
+    estimates and limits; a change of law is handed over bumplessly at the step that sees
+    it (:func:`_baseline_law`); surface commands clipped to the position limits (the hedge,
+    not the clip, is what keeps the loop consistent with the limits);
  6. integrators ``chi += dt z1`` on axes whose error is inside the integration zone and
     whose surface was not saturated (frozen otherwise), bounded.
 """

@@ -18,13 +18,17 @@ every point of a grid of altitude x airspeed:
 Weights (Bryson's rule, ``Q_ii = 1 / (acceptable excursion_i)^2``, ``R_jj = 1 / (acceptable
 deflection_j)^2``; :data:`STATE_SCALE`, :data:`INTEGRAL_SCALE`, :data:`INPUT_SCALE`), and why:
 
-- alpha 0.5 deg, beta 0.5 deg, phi 1 deg: the tracking targets are tenths of a degree in alpha
-  and about a degree in roll; beta is regulated, not tracked, and must stay within 0.5 deg;
+- alpha 0.5 deg, beta 0.2 deg, phi 1 deg: the tracking targets are tenths of a degree in alpha
+  and about a degree in roll; beta is regulated, not tracked, and weighted hardest because a
+  linearisation at the trim alpha misses the roll-yaw coupling ``r = p tan(alpha)`` of a
+  roll at +4 deg of alpha (with 0.5 deg the paper's attitude run reached 0.98 deg of
+  sideslip, with 0.2 deg and the beta integrator at 0.1 deg s 0.68 deg; backstepping and
+  NDI, which invert the kinematics at the present alpha, stay below 0.3 deg);
 - p 30 deg/s, q 4 deg/s, r 2 deg/s: the roll rate is free to move (a 45 deg roll step needs
   ~100 deg/s) but damped; q and r tight because pitch and yaw rate are what damp the short
   period and the dutch roll (with r at 10 deg/s the dutch roll kept a damping ratio of 0.3 at
   sea level, 350 m/s; at 2 deg/s every point has zeta >= 0.5);
-- integrators 0.2 deg s (alpha), 0.2 deg s (beta), 0.5 deg s (phi): integrator poles at
+- integrators 0.2 deg s (alpha), 0.1 deg s (beta), 0.5 deg s (phi): integrator poles at
   ~2 rad/s, so the on-board model's trim error against the aircraft (Cm differs by ~0.01)
   is removed within about a second (at 0.5 deg s they sat at 1 rad/s, too slow for the
   0.3 deg alpha target 2 s after a step); the integrators also stop outside the integration
@@ -60,10 +64,10 @@ AIRSPEEDS_MPS = (150.0, 175.0, 210.0, 250.0, 300.0, 350.0)
 """Airspeeds of the design grid [m/s]."""
 CONTROL_RATE_HZ = 100.0
 """Rate of the discrete design (the laws' rate) [Hz]."""
-STATE_SCALE = (0.5 * DEG_TO_RAD, 0.5 * DEG_TO_RAD, 1.0 * DEG_TO_RAD,
+STATE_SCALE = (0.5 * DEG_TO_RAD, 0.2 * DEG_TO_RAD, 1.0 * DEG_TO_RAD,
                30.0 * DEG_TO_RAD, 4.0 * DEG_TO_RAD, 2.0 * DEG_TO_RAD)
 """Acceptable excursions of alpha, beta, phi [rad] and p, q, r [rad/s] (Bryson)."""
-INTEGRAL_SCALE = (0.2 * DEG_TO_RAD, 0.2 * DEG_TO_RAD, 0.5 * DEG_TO_RAD)
+INTEGRAL_SCALE = (0.2 * DEG_TO_RAD, 0.1 * DEG_TO_RAD, 0.5 * DEG_TO_RAD)
 """Acceptable integrator states of alpha, beta, phi [rad s]."""
 INPUT_SCALE = (4.0 * DEG_TO_RAD, 5.0 * DEG_TO_RAD, 5.0 * DEG_TO_RAD)
 """Acceptable elevator, aileron, rudder deflections at ``QBAR_REF_PA`` [rad]; elsewhere

@@ -203,12 +203,14 @@ class ControlParams:
     """Inner alpha/beta/phi law: 0 backstepping (the paper's), 1 gain-scheduled PI-LQR
     (``autopilot.control.lqr``, tables from ``lqr_design``), 2 two-time-scale nonlinear
     dynamic inversion (``autopilot.control.ndi``); switched bumplessly in flight [-]."""
-    ndi_k_slow: float = 3.0
+    ndi_k_slow: float = 4.0
     """NDI slow loop: desired first-order dynamics of the alpha/beta/phi errors,
-    z1_dot = -k z1 [1/s]."""
-    ndi_k_fast: float = 12.0
-    """NDI fast loop: desired first-order dynamics of the body-rate errors (>= 3x the slow
-    loop for the time-scale separation) [1/s]."""
+    z1_dot = -k z1 [1/s] (tuned on the paper's attitude experiment and its variants: 3 gave
+    alpha rise times of 0.61 s and 5.2 % overshoot at x_cg 0.38, 4 meets the paper's
+    0.6 s / 5 % everywhere but at x_cg 0.30, like backstepping)."""
+    ndi_k_fast: float = 16.0
+    """NDI fast loop: desired first-order dynamics of the body-rate errors, 4x the slow loop
+    (time-scale separation) and below the 20 rad/s actuator bandwidth [1/s]."""
     lqr_integral_limit_rad_s: float = 0.5
     """Bound on each PI-LQR integrator state [rad s] (the LQR's integrators carry the trim
     mismatch between the on-board model and the aircraft, so they need more room than the
