@@ -43,24 +43,27 @@ BATCH_RUNS_MAX = 32
 def _fly_batch(scenarios: list[Scenario]) -> list[Any]:
     """Fly ``scenarios``; one ``SimulationResult`` or ``SimulationError`` each, in order.
 
-    THE one place a batch is flown: today a loop of ``simulate``; the compiled batch
-    (``gcs_tools.flight.batch.fly_many``, same signature) replaces it. A trim that does not
-    exist (``ScenarioError``) or any other exception of a flight becomes that run's
-    ``SimulationError``."""
-    from gcs_tools.flight.scenario import ScenarioError
-    from gcs_tools.flight.simulate import SimulationError, simulate
+    THE one place a batch is flown: the compiled batch
+    (:func:`gcs_tools.flight.batch.fly_many`, N aircraft in one numba call; a trim that
+    does not exist comes back as that run's ``SimulationError``). Should the batch itself
+    fail (any other exception), its runs are flown one by one so the failure is the row of
+    the run that caused it, not the campaign's."""
+    from gcs_tools.flight.batch import fly_many
 
-    out: list[Any] = []
-    for s in scenarios:
-        try:
-            out.append(simulate(s))
-        except SimulationError as e:
-            out.append(e)
-        except ScenarioError as e:
-            out.append(SimulationError(str(e)))
-        except Exception as e:  # noqa: BLE001 - a run's failure is its row, not the campaign's
-            out.append(SimulationError(f"{s.name}: {type(e).__name__}: {e}"))
-    return out
+    try:
+        return list(fly_many(scenarios))
+    except Exception:  # noqa: BLE001 - isolate the run that broke the batch
+        return [_fly_one(s) for s in scenarios]
+
+
+def _fly_one(s: Scenario) -> Any:
+    from gcs_tools.flight.batch import fly_many
+    from gcs_tools.flight.simulate import SimulationError
+
+    try:
+        return fly_many([s])[0]
+    except Exception as e:  # noqa: BLE001 - a run's failure is its row, not the campaign's
+        return SimulationError(f"{s.name}: {type(e).__name__}: {e}")
 
 
 def document_digest(doc: dict[str, Any]) -> str:
