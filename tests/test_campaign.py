@@ -223,4 +223,4 @@ def test_table_summary_and_plots_from_records(tmp_path: Path) -> None:
     assert doc["pass_rate"] == 0.75 and doc["targets"]["final"]["worst"][0]["run"] == 3
     assert doc["sensitivity"]["trim.altitude_m"]["pass_rate_upper_half"] == 0.5
     files = {p.name for p in write_plots(c, rows, names, tmp_path)}
-    assert {"envelope.png", "pass_rate_trim.altitude_m.png", "scatter_final.png"} <= files
+    assert {"envelope.png", "pass_rate.png", "scatter_final.png"} <= files

@@ -110,7 +110,7 @@ def test_same_table_from_one_worker_and_an_external_cluster(reference: Path, spe
     worst = summary["targets"]["surface time on rate limit (sum)"]["worst"]
     assert len(worst) == 5 and all(w["error"] for w in worst[:2])
     plots = {p.name for p in (reference / "plots").glob("*.png")}
-    assert {"pass_rate_uncertainty.Cm.png", "pass_rate_trim.airspeed_mps.png"} <= plots
+    assert "pass_rate.png" in plots
     assert any(p.startswith("scatter_") for p in plots)
 
 

@@ -1,8 +1,8 @@
 """A campaign's figures (matplotlib, Agg, PNG) in ``DIR/plots/``:
 
-- ``pass_rate_<key>.png``: pass rate against each varied parameter (per value for a
-  ``choice``/``grid`` key or a non-numeric one, per decile bin of a sampled numeric one), with
-  the number of runs per bin;
+- ``pass_rate.png``: pass rate against each varied parameter, one panel each (per value for a
+  ``choice``/``grid`` key or a non-numeric one, per tenth of the range of a sampled numeric
+  one), with the number of runs per bar;
 - ``scatter_<target>.png``: the metric of a target against each numeric parameter, met and
   missed marked, the limit drawn (the targets with the lowest pass rates first, at most
   :data:`SCATTER_TARGETS_MAX`);
@@ -20,8 +20,10 @@ from typing import Any
 from gcs_tools.campaign.results import Row
 from gcs_tools.campaign.spec import Campaign, is_number
 
-SCATTER_TARGETS_MAX = 12
-"""Targets given a scatter figure."""
+SCATTER_TARGETS_MAX = 4
+"""Targets given a scatter figure (rendering is the slow part of the results: a few)."""
+PANEL_COLUMNS = 3
+"""Panels per row of a figure (fixed margins: a tight layout costs as much as drawing)."""
 BINS = 10
 """Bins of a sampled numeric parameter."""
 ALTITUDE_KEY, AIRSPEED_KEY = "trim.altitude_m", "trim.airspeed_mps"
@@ -67,19 +69,34 @@ def _pass_rate_bins(campaign: Campaign, rows: list[Row], key: str
     return labels, rates, [len(g) for g in groups.values()]
 
 
-def pass_rate_figure(campaign: Campaign, rows: list[Row], key: str, path: Path) -> None:
+def _panels(plt: Any, n: int, width: float, height: float) -> tuple[Any, list[Any]]:
+    cols = min(n, PANEL_COLUMNS)
+    n_rows = -(-n // cols)
+    fig, axes = plt.subplots(n_rows, cols, figsize=(width * cols, height * n_rows),
+                             squeeze=False)
+    flat = list(axes.flat)
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:n]
+
+
+def pass_rate_figure(campaign: Campaign, rows: list[Row], keys: list[str], path: Path) -> None:
     plt = _pyplot()
-    labels, rates, counts = _pass_rate_bins(campaign, rows, key)
-    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
-    ax.bar(range(len(labels)), [100.0 * r for r in rates], color="tab:blue")
-    for i, n in enumerate(counts):
-        ax.annotate(str(n), (i, 1.0), ha="center", fontsize=7, color="white")
-    ax.set_xticks(range(len(labels)), labels, rotation=45, ha="right", fontsize=8)
-    ax.set_ylim(0, 105)
-    ax.set_ylabel("runs meeting every target [%]")
-    ax.set_xlabel(key)
-    ax.set_title(f"{campaign.spec.name}: pass rate against {key} (runs per bar inside)")
-    fig.savefig(path, dpi=90)
+    fig, axes = _panels(plt, len(keys), 4.4, 3.2)
+    for ax, key in zip(axes, keys, strict=True):
+        labels, rates, counts = _pass_rate_bins(campaign, rows, key)
+        ax.bar(range(len(labels)), [100.0 * r for r in rates], color="tab:blue")
+        for i, n in enumerate(counts):
+            ax.annotate(str(n), (i, 1.0), ha="center", fontsize=6, color="white")
+        ax.set_xticks(range(len(labels)), labels, rotation=45, ha="right", fontsize=6)
+        ax.set_ylim(0, 105)
+        ax.set_xlabel(key, fontsize=8)
+        ax.tick_params(axis="y", labelsize=7)
+    axes[0].set_ylabel("runs meeting every target [%]", fontsize=8)
+    fig.suptitle(f"{campaign.spec.name}: pass rate against each parameter (runs per bar "
+                 f"inside)", fontsize=9)
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.12, top=0.92, hspace=0.75, wspace=0.25)
+    fig.savefig(path, dpi=72)
     plt.close(fig)
 
 
@@ -87,12 +104,9 @@ def scatter_figure(campaign: Campaign, rows: list[Row], target: str, keys: list[
                    path: Path) -> None:
     plt = _pyplot()
     judged = [r for r in rows if target in r.targets and r.targets[target].value is not None]
-    cols = min(len(keys), 3)
-    n_rows = -(-len(keys) // cols)
-    fig, axes = plt.subplots(n_rows, cols, figsize=(4.2 * cols, 3.2 * n_rows),
-                             constrained_layout=True, squeeze=False)
+    fig, axes = _panels(plt, len(keys), 4.2, 3.0)
     limit = next((r.targets[target].limit for r in judged), math.nan)
-    for ax, key in zip(axes.flat, keys, strict=False):
+    for ax, key in zip(axes, keys, strict=True):
         for ok, colour, label in ((True, "tab:green", "met"), (False, "tab:red", "missed")):
             pts = [(r.spec.params[key], r.targets[target].value) for r in judged
                    if r.targets[target].passed == ok]
@@ -102,17 +116,16 @@ def scatter_figure(campaign: Campaign, rows: list[Row], target: str, keys: list[
             ax.axhline(limit, color="k", lw=0.8, ls="--", label="limit")
         ax.set_xlabel(key, fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in list(axes.flat)[len(keys):]:
-        ax.set_visible(False)
-    axes.flat[0].legend(fontsize=7)
+    axes[0].legend(fontsize=7)
     fig.suptitle(target, fontsize=9)
-    fig.savefig(path, dpi=80)
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.1, top=0.92, hspace=0.45, wspace=0.25)
+    fig.savefig(path, dpi=72)
     plt.close(fig)
 
 
 def envelope_figure(campaign: Campaign, rows: list[Row], path: Path) -> None:
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(7, 5))
     kinds = (("met every target", "tab:green", "o", lambda r: r.passed),
              ("missed a target", "tab:orange", "o", lambda r: not r.passed and r.error is None),
              ("failed (no trim, diverged, refused)", "tab:red", "x",
@@ -127,7 +140,7 @@ def envelope_figure(campaign: Campaign, rows: list[Row], path: Path) -> None:
     ax.set_title(f"{campaign.spec.name}: flight envelope")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=72)
     plt.close(fig)
 
 
@@ -138,9 +151,9 @@ def write_plots(campaign: Campaign, rows: list[Row], names: dict[str, list[str]]
         return []
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for key in campaign.param_keys:
-        p = out_dir / f"pass_rate_{_slug(key)}.png"
-        pass_rate_figure(campaign, rows, key, p)
+    if campaign.param_keys:
+        p = out_dir / "pass_rate.png"
+        pass_rate_figure(campaign, rows, campaign.param_keys, p)
         written.append(p)
     numeric = [k for k in campaign.param_keys if _numeric(rows, k)]
     if numeric:
