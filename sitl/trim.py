@@ -11,7 +11,9 @@ lateral specific force in a turn, for coordination) are driven to zero by
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +38,18 @@ from sitl.units import DEG_TO_RAD, RAD_TO_DEG
 
 ALPHA_MIN_DEG = -10.0
 ALPHA_MAX_DEG = 45.0
+"""Highest trim alpha [deg] inside the tables: both models' data end at 45 deg (the hi-fi
+leading-edge-flap increments, the whole lo-fi set)."""
+LOFI_ALPHA_MAX_DEG = 50.0
+"""Highest trim alpha [deg] of the lo-fi model, whose tables are extended linearly beyond 45
+deg exactly as the book's Fortran does (S&L Sect. 3.5), one 5-deg cell: far enough for the
+book's own 130 ft/s sea-level case (Table 3.6-2: alpha 45.6 deg)."""
+HIFI_EDGE_MARGIN_DEG = 5.0
+"""A failed trim whose best alpha is within this of the table edge [deg] says why it stops."""
+HIFI_TABLE_EDGE_NOTE = (
+    "the hi-fi trim is bounded at alpha 45 deg because the TP-1538 leading-edge-flap tables "
+    "end there (clamped beyond; nlplant aborts), and up to there the model gives less lift "
+    "than this condition needs")
 BETA_MAX_DEG = 20.0
 PHI_MAX_DEG = 80.0
 ACCEL_TOL_MPS2 = 1e-6
@@ -147,8 +161,6 @@ def trim_state(z: np.ndarray, target: TrimTarget, params: np.ndarray, turning: b
 def trim(target: TrimTarget, config: PlantConfig | None = None,
          params: np.ndarray | None = None) -> TrimResult:
     """Trim the plant at ``target``; raises ``TrimError`` naming what could not be met."""
-    from scipy.optimize import least_squares  # lazily: scipy.optimize costs start-up time
-
     target.validate()
     config = config or PlantConfig()
     params = build_params(config) if params is None else params
@@ -171,19 +183,15 @@ def trim(target: TrimTarget, config: PlantConfig | None = None,
         return r
 
     names = ["alpha", "beta", "throttle", "elevator", "aileron", "rudder", "roll angle"]
-    best = None
-    phi0 = math.atan(target.airspeed_mps * target.turn_rate_deg_s * DEG_TO_RAD / 9.8)
-    for alpha0_deg, throttle0 in ((3.0, 0.3), (10.0, 0.6), (20.0, 0.9), (-2.0, 0.1)):
-        z0 = np.array([alpha0_deg * DEG_TO_RAD, 0.0, throttle0, -2.0 * DEG_TO_RAD, 0.0, 0.0]
-                      + ([phi0] if turning else []))
-        z0 = np.clip(z0, lo_a + 1e-9, hi_a - 1e-9)
-        sol = least_squares(residuals, z0, bounds=(lo_a, hi_a), xtol=1e-15, ftol=1e-15,
-                            gtol=1e-15, max_nfev=400)
-        if best is None or sol.cost < best.cost:
-            best = sol
-        if np.max(np.abs(sol.fun)) < ACCEL_TOL_MPS2:
-            break
-    assert best is not None
+    best = _solve(residuals, target, turning, lo_a, hi_a)
+    if (not np.max(np.abs(best.fun)) < ACCEL_TOL_MPS2 and config.aero == "lofi"
+            and hi_a[0] - best.x[0] < 1e-6 * (hi_a[0] - lo_a[0])):
+        # only when the table range is not enough: a second solve on the extrapolated range,
+        # so every trim inside the tables keeps the solver's path (and its digits)
+        hi_x = hi_a.copy()
+        hi_x[0] = LOFI_ALPHA_MAX_DEG * DEG_TO_RAD
+        best = _solve(residuals, target, turning, lo_a, hi_x, alpha0_deg=ALPHA_MAX_DEG)
+        hi_a = hi_x
     x, u = trim_state(best.x, target, params, turning)
     worst = float(np.max(np.abs(best.fun)))
     if not worst < ACCEL_TOL_MPS2:
@@ -199,7 +207,8 @@ def trim(target: TrimTarget, config: PlantConfig | None = None,
             f"cannot trim at {target.altitude_m:g} m, {target.airspeed_mps:g} m/s, "
             f"gamma {target.flight_path_deg:g} deg, turn rate {target.turn_rate_deg_s:g} deg/s "
             f"({config.aero}, x_cg {config.mass.x_cg:g}): {limits}; {eq[k]} is left at "
-            f"{best.fun[k]:.3g} (tolerance {ACCEL_TOL_MPS2:g})")
+            f"{best.fun[k]:.3g} (tolerance {ACCEL_TOL_MPS2:g})"
+            + _table_edge_note(config, float(best.x[0])))
     y = plant_outputs(x, u, params)
     phi = float(best.x[6]) if turning else 0.0
     gamma = target.flight_path_deg * DEG_TO_RAD
@@ -208,6 +217,41 @@ def trim(target: TrimTarget, config: PlantConfig | None = None,
         phi_rad=phi, theta_rad=_theta_for_flight_path(best.x[0], best.x[1], phi, gamma),
         thrust_n=float(y[Y_THRUST]), lef_rad=float(x[17]),
         residual=float(np.linalg.norm(best.fun[:6])))
+
+
+def _table_edge_note(config: PlantConfig, alpha_rad: float) -> str:
+    """Why a trim that ends near the top of the tables stops there (empty otherwise)."""
+    if alpha_rad < (ALPHA_MAX_DEG - HIFI_EDGE_MARGIN_DEG) * DEG_TO_RAD:
+        return ""
+    if config.aero == "hifi":
+        return (f"; the closest point is at alpha {alpha_rad * RAD_TO_DEG:.1f} deg: "
+                f"{HIFI_TABLE_EDGE_NOTE}")
+    return (f"; the closest point is at alpha {alpha_rad * RAD_TO_DEG:.1f} deg, the lo-fi "
+            f"extrapolation ends at {LOFI_ALPHA_MAX_DEG:g} deg")
+
+
+def _solve(residuals: Callable[[np.ndarray], np.ndarray], target: TrimTarget, turning: bool,
+           lo_a: np.ndarray, hi_a: np.ndarray, alpha0_deg: float | None = None) -> Any:
+    """The best of a few least-squares starts (the first converged one)."""
+    from scipy.optimize import least_squares  # lazily: scipy.optimize costs start-up time
+
+    starts: tuple[tuple[float, float], ...] = ((3.0, 0.3), (10.0, 0.6), (20.0, 0.9), (-2.0, 0.1))
+    if alpha0_deg is not None:
+        starts = ((alpha0_deg, 0.8),)
+    best = None
+    phi0 = math.atan(target.airspeed_mps * target.turn_rate_deg_s * DEG_TO_RAD / 9.8)
+    for a0_deg, throttle0 in starts:
+        z0 = np.array([a0_deg * DEG_TO_RAD, 0.0, throttle0, -2.0 * DEG_TO_RAD, 0.0, 0.0]
+                      + ([phi0] if turning else []))
+        z0 = np.clip(z0, lo_a + 1e-9, hi_a - 1e-9)
+        sol = least_squares(residuals, z0, bounds=(lo_a, hi_a), xtol=1e-15, ftol=1e-15,
+                            gtol=1e-15, max_nfev=400)
+        if best is None or sol.cost < best.cost:
+            best = sol
+        if np.max(np.abs(sol.fun)) < ACCEL_TOL_MPS2:
+            break
+    assert best is not None
+    return best
 
 
 def linearise(x: np.ndarray, u: np.ndarray, params: np.ndarray, rel_step: float = 1e-6
