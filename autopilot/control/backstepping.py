@@ -298,3 +298,115 @@ def design_model_rates(c, ac, x1, x2, theta, u, airspeed, rho, thrust, u0, bias)
                              + g2[i, 2] * (u[2] - u0[2]))
     theta_dot = x2[1] * math.cos(x1[2]) - x2[2] * math.sin(x1[2])
     return x1_dot, x2_dot, theta_dot
+
+
+# --- roll about the velocity vector (issue 13: high alpha, through the vertical) -------------
+#
+# With ``x1 = [alpha, beta, sigma]``, sigma the roll angle about the velocity vector
+# accumulated from the stability-axis roll rate, ``sigma_dot = p_s = p cos(alpha) + r
+# sin(alpha)`` (Stevens & Lewis Sect. 2.4, stability axes), the third row of the design model
+# is ``f1 = 0``, ``G1 = [cos a, 0, sin a]``: no Euler angle, no tan(theta), so it holds through
+# the vertical. Gravity enters the alpha and beta rows through the body-axis gravity direction
+# ``g_b = (-sin theta, sin phi cos theta, cos phi cos theta)`` (non-singular; propagated in the
+# central difference by ``g_b_dot = -omega x g_b``). Tracking beta = 0 with this row makes the
+# law roll about the velocity vector with the rudder coordinating (``r = p tan(alpha)`` at
+# beta = 0), so a roll at high alpha does not turn alpha into sideslip.
+
+
+@njit(cache=True)
+def gravity_direction(phi, theta):
+    """Body-axis unit vector of gravity (NED down in body axes) [-]."""
+    ct = math.cos(theta)
+    return np.array((-math.sin(theta), math.sin(phi) * ct, math.cos(phi) * ct))
+
+
+@njit(cache=True)
+def velocity_bank(alpha, beta, gb):
+    """Bank of the velocity vector mu [rad] and cos(gamma) [-] from the aero angles and the
+    body-axis gravity direction (the wind-axis form of S&L Sect. 2.4: cos g sin mu = the beta row's
+    gravity factor, cos g cos mu = the alpha row's); mu is undefined where cos(gamma) = 0."""
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    sb, cb = math.sin(beta), math.cos(beta)
+    s = -ca * sb * gb[0] + cb * gb[1] - sa * sb * gb[2]
+    c = -sa * gb[0] + ca * gb[2]
+    return math.atan2(s, c), math.hypot(s, c)
+
+
+@njit(cache=True)
+def design_x1_vv(c, ac, alpha, beta, gb, airspeed, rho, thrust, u0, bias):
+    """``f1``, ``G1`` of the design model with the velocity-vector roll row (see above)."""
+    m = ac[AC_MASS]
+    s = ac[AC_S]
+    b = ac[AC_B]
+    cbar = ac[AC_CBAR]
+    g = ac[AC_G]
+    v = max(airspeed, 1.0)
+    fx, fy, fz = model_forces(c, ac, alpha, beta, 0.0, 0.0, 0.0, v, rho, u0, bias, thrust)
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    sb, cb = math.sin(beta), math.cos(beta)
+    tb = sb / cb
+    f1 = np.zeros(3)
+    f1[0] = (-sa * fx + ca * fz) / (m * v * cb) + g / (v * cb) * (ca * gb[2] - sa * gb[0])
+    f1[1] = ((-ca * sb * fx + cb * fy - sa * sb * fz) / (m * v)
+             + g / v * (-ca * sb * gb[0] + cb * gb[1] - sa * sb * gb[2]))
+    cxq, cyp, cyr, czq = morelli_rate_derivatives(c, alpha)
+    k = rho * s / (4.0 * m)
+    g1 = np.zeros((3, 3))
+    g1[0, 0] = -ca * tb
+    g1[0, 1] = 1.0 + k * cbar * (-sa * cxq + ca * czq) / cb
+    g1[0, 2] = -sa * tb
+    g1[1, 0] = sa + k * b * cb * cyp
+    g1[1, 1] = k * cbar * (-ca * sb * cxq - sa * sb * czq)
+    g1[1, 2] = -ca + k * b * cb * cyr
+    g1[2, 0] = ca
+    g1[2, 2] = sa
+    return f1, g1
+
+
+@njit(cache=True)
+def _x2d_vv(c, ac, x1, gb, chi, x1d, x1d_dot, k1, ki, airspeed, rho, thrust, u0, bias):
+    f1, g1 = design_x1_vv(c, ac, x1[0], x1[1], gb, airspeed, rho, thrust, u0, bias)
+    rhs = np.empty(3)
+    for i in range(3):
+        rhs[i] = -k1 * (x1[i] - x1d[i]) - ki[i] * chi[i] - f1[i] + x1d_dot[i]
+    return solve3(g1, rhs)
+
+
+@njit(cache=True)
+def backstepping_law_vv(c, ac, x1, x2, gb, chi, chi_gate, x1d, x1d_dot, x1d_ddot, k1, k2, ki,
+                        airspeed, rho, thrust, u0, bias, d2, fd_step):
+    """:func:`backstepping_law` with ``x1 = [alpha, beta, sigma]`` (velocity-vector roll row)
+    and the gravity direction ``gb`` in place of (phi, theta); same returns."""
+    f1, g1 = design_x1_vv(c, ac, x1[0], x1[1], gb, airspeed, rho, thrust, u0, bias)
+    x1_dot = np.empty(3)
+    z1 = np.empty(3)
+    chi_dot = np.empty(3)
+    for i in range(3):
+        x1_dot[i] = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
+        z1[i] = x1[i] - x1d[i]
+        chi_dot[i] = chi_gate[i] * z1[i]
+    rhs = np.empty(3)
+    for i in range(3):
+        rhs[i] = -k1 * z1[i] - ki[i] * chi[i] - f1[i] + x1d_dot[i]
+    x2d = solve3(g1, rhs)
+    # g_b_dot = -omega x g_b (the gravity direction seen from the rotating body)
+    gb_dot = np.array((-(x2[1] * gb[2] - x2[2] * gb[1]), -(x2[2] * gb[0] - x2[0] * gb[2]),
+                       -(x2[0] * gb[1] - x2[1] * gb[0])))
+    h = fd_step
+    xp = x1 + h * x1_dot
+    xm = x1 - h * x1_dot
+    x2d_p = _x2d_vv(c, ac, xp, gb + h * gb_dot, chi + h * chi_dot, x1d + h * x1d_dot,
+                    x1d_dot + h * x1d_ddot, k1, ki, airspeed, rho, thrust, u0, bias)
+    x2d_m = _x2d_vv(c, ac, xm, gb - h * gb_dot, chi - h * chi_dot, x1d - h * x1d_dot,
+                    x1d_dot - h * x1d_ddot, k1, ki, airspeed, rho, thrust, u0, bias)
+    x2d_dot = (x2d_p - x2d_m) / (2.0 * h)
+    z2 = x2 - x2d
+    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
+    nu = np.empty(3)
+    for i in range(3):
+        g1tz1 = g1[0, i] * z1[0] + g1[1, i] * z1[1] + g1[2, i] * z1[2]
+        nu[i] = -k2 * z2[i] - g1tz1 - f2[i] - d2[i] + x2d_dot[i]
+    u = u0 + solve3(g2, nu)
+    v1, v2 = lyapunov_values(z1, z2, chi, ki)
+    v1_dot, v2_dot = lyapunov_design_rates(z1, z2, g1, k1, k2)
+    return u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot

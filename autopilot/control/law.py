@@ -36,12 +36,23 @@ from numba import njit
 
 from autopilot.control.backstepping import (
     backstepping_law,
+    backstepping_law_vv,
     design_x1,
+    design_x1_vv,
     design_x2,
+    gravity_direction,
     moment_bias_step,
+    velocity_bank,
 )
 from autopilot.control.lyapunov import lyapunov_model_rates
-from autopilot.control.outer import altitude_law, heading_to_bank, nz_to_alpha, velocity_law
+from autopilot.control.outer import (
+    altitude_law,
+    heading_to_bank,
+    nz_to_alpha,
+    speed_dynamics,
+    velocity_law,
+    wrap_pi,
+)
 from autopilot.control.param_layout import (
     P_AIRSPEED_MAX_MPS,
     P_AIRSPEED_MIN_MPS,
@@ -65,6 +76,7 @@ from autopilot.control.param_layout import (
     P_HEDGE_SPEED,
     P_INTEGRAL_LIMIT_RAD_S,
     P_INTEGRAL_ZONE_RAD,
+    P_INVERSION_QBAR_REF_PA,
     P_INVERSION_TAU_S,
     P_K1,
     P_K2,
@@ -82,7 +94,13 @@ from autopilot.control.param_layout import (
     P_PHI_OMEGA,
     P_PREFILTER_SUBSTEPS,
     P_ROLL_MAX_RAD,
+    P_ROLL_VV_ACC_MAX_RAD_S2,
+    P_ROLL_VV_ALPHA_RAD,
+    P_ROLL_VV_RATE_MAX_RAD_S,
+    P_ROLL_VV_THETA_RAD,
+    P_SPEED_BOOST_MIN_MPS,
     P_SPEED_OMEGA,
+    P_SPEED_THRUST_SHARE,
     P_THROTTLE_MAX,
     P_THROTTLE_MIN,
     P_X2D_DOT_STEP_S,
@@ -99,6 +117,7 @@ from autopilot.onboard_model import (
     AC_XCG_REF,
     atmosphere,
     morelli_core,
+    steady_thrust,
     thrust_from_power,
 )
 
@@ -146,7 +165,10 @@ M_D2 = 35  # 35..37 angular-acceleration (moment) bias estimate d2 (p, q, r) [ra
 M_X2PREV = 38  # 38..40 body rates of the frame that last updated d2 [rad/s]
 M_A2PREV = 41  # 41..43 on-board model x2_dot at that frame (measured surfaces) [rad/s^2]
 M_TPREV = 44  # time stamp of that frame [s]
-M_N = 45
+M_VV = 45  # 1 while the roll axis is the velocity-vector roll sigma (PILOT/ATTITUDE edges)
+M_SIGMA = 46  # sigma: roll angle about the velocity vector, integrated p_s [rad]
+M_SIGMA_CMD = 47  # sigma command (the bank target's capture, held where it is undefined) [rad]
+M_N = 48
 
 # Output vector.
 O_DE, O_DA, O_DR, O_THR = 0, 1, 2, 3
@@ -173,6 +195,30 @@ HEDGE_MAX_FACTOR = 3.0
 """The hedge on each x1 reference is bounded by this multiple of its acceleration limit."""
 COS_THETA_GUARD = math.cos(80.0 * math.pi / 180.0)
 """Beyond |theta| = 80 deg the roll reference is slaved to the aircraft."""
+
+VV_SIGMA_LIMIT_RAD = 1.0e3
+"""sigma, the roll about the velocity vector, has no magnitude limit (a stand-in bound)."""
+VV_ALPHA_HYSTERESIS_RAD = 3.0 * math.pi / 180.0
+VV_THETA_HYSTERESIS_RAD = 15.0 * math.pi / 180.0
+VV_UPRIGHT_RAD = 0.5 * math.pi
+"""The Euler roll law returns only with |roll| below this (never inverted over a loop's top)."""
+VV_COS_GAMMA_FULL = math.cos(45.0 * math.pi / 180.0)
+VV_COS_GAMMA_ZERO = math.cos(60.0 * math.pi / 180.0)
+"""The bank target is captured fully while cos(gamma) is above the first, not at all below
+the second (the velocity vector's bank is undefined at gamma = +-90 deg): wings held there."""
+VV_CAPTURE_FULL_RAD = 100.0 * math.pi / 180.0
+VV_CAPTURE_ZERO_RAD = 120.0 * math.pi / 180.0
+"""A bank target within the first of the velocity vector's bank is captured, beyond the
+second it is not (the wings are held: upside down over the top of a loop the target of a
+wings-level pull is 180 deg away, and rolling there while pulling departs)."""
+
+VV_CAPTURE_TAU_S = 0.5
+"""Time constant of the bank capture's sigma command [s]."""
+
+SPEED_RISING_MARGIN_MPS2 = 0.01
+"""The airspeed reference counts as still rising from a large increase while its rate exceeds
+``speed_rate_max`` by more than this [m/s^2] (a reference on its ordinary rate limit lands
+on it to rounding)."""
 
 MOMENT_BIAS_MAX_GAP_PERIODS = 10.0
 """Frames further apart than this many control periods do not update d2 (the difference
@@ -304,6 +350,7 @@ def enter_mode(P, c, ac, eng, mem_in, nav):
     mem[M_ALT + 1] = nav[N_HDOT]  # beyond the rate limit it decays at the acc. limit
     mem[M_ALPHA_INV] = nav[N_ALPHA]
     mem[M_ENTRY] = 1.0
+    mem[M_VV] = 0.0  # a mode starts on the Euler roll axis; the next step may switch
     return mem
 
 
@@ -332,22 +379,61 @@ def reset_memory(P, c, ac, eng, nav):
 
 
 @njit(cache=True)
+def _speed_rate_limit(P, c, ac, eng, mem, nav, tgt, v, rho, mach, u0, bias):
+    """Rate limit [m/s^2] of the airspeed reference: ``speed_rate_max``, except in a speed
+    increase larger than ``speed_boost_min_mps`` (or while the reference is still rising
+    faster than ``speed_rate_max`` from one), where it is ``speed_thrust_share`` of the
+    acceleration the engine gives at full throttle: Eq. (26)'s ``f`` at the present thrust
+    plus ``cos a cos b (T_max - T) / m``, ``T_max`` from the on-board map (military and
+    afterburner) at the present Mach number and altitude. Decelerations are unchanged."""
+    rate = P[P_SPEED_OMEGA + 2]
+    share = P[P_SPEED_THRUST_SHARE]
+    rising = mem[M_SPEED + 1] > rate + SPEED_RISING_MARGIN_MPS2
+    if share <= 0.0 or not (tgt[T_V] - mem[M_SPEED] > P[P_SPEED_BOOST_MIN_MPS] or rising):
+        return rate
+    alt = nav[N_ALT]
+    f, thrust = speed_dynamics(c, ac, eng, nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA],
+                               nav[N_P], nav[N_Q], nav[N_R], v, rho, mach, alt, nav[N_POWER],
+                               u0, bias)
+    t_full = steady_thrust(eng, P[P_THROTTLE_MAX], mach, alt)
+    a_full = f + math.cos(nav[N_ALPHA]) * math.cos(nav[N_BETA]) * (t_full - thrust) / ac[AC_MASS]
+    return max(rate, share * a_full)
+
+
+@njit(cache=True)
 def _speed_and_throttle(P, c, ac, eng, mem, nav, tgt, dt, nsub, rho, mach, u0, bias):
     """Step 2: airspeed prefilter (hedged against throttle saturation) and the throttle law
     (Eq. 30), in every mode; updates ``mem``. Returns ``(thr, v_d, z_v, thrust, c_t)``."""
     o = P_SPEED_OMEGA
+    v = max(nav[N_V], 1.0)
+    rate_max = _speed_rate_limit(P, c, ac, eng, mem, nav, tgt, v, rho, mach, u0, bias)
     v_d, v_d_dot, _, xn, vn = prefilter_step(
         mem[M_SPEED], mem[M_SPEED + 1], tgt[T_V], P[P_HEDGE_SPEED] * mem[M_VHEDGE], dt, nsub,
-        P[o], P[o + 1], P[P_AIRSPEED_MIN_MPS], P[P_AIRSPEED_MAX_MPS], P[o + 2], P[o + 3])
+        P[o], P[o + 1], P[P_AIRSPEED_MIN_MPS], P[P_AIRSPEED_MAX_MPS], rate_max, P[o + 3])
     mem[M_SPEED] = xn
     mem[M_SPEED + 1] = vn
-    v = max(nav[N_V], 1.0)
     thr, vhedge, z_v, _, thrust, c_t = velocity_law(
         c, ac, eng, nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA], nav[N_P], nav[N_Q],
         nav[N_R], v, rho, mach, nav[N_ALT], nav[N_POWER], u0, bias, v_d, v_d_dot, P[P_K_V],
         P[P_THROTTLE_MIN], P[P_THROTTLE_MAX])
     mem[M_VHEDGE] = vhedge
     return thr, v_d, z_v, thrust, c_t
+
+
+@njit(cache=True)
+def _alpha_within_load_limits(P, c, ac, mem, nav, alpha_cmd, rho, bias):
+    """Envelope protection of ATTITUDE's alpha target: limited to the alphas at which the
+    on-board C_Z inversion (Eq. 18, the same low-passed q and elevator) gives ``nz_max_g``
+    and ``nz_min_g``, so an alpha target never asks for more load than PILOT may (at high
+    speed 25 deg of alpha would be far beyond 9 g). The inversions start from the alpha
+    limits (the PILOT Newton start in ``mem`` is left alone). Inside the band the target
+    passes unchanged (the paper's ATTITUDE law)."""
+    v = max(nav[N_V], 1.0)
+    a_hi = nz_to_alpha(c, ac, P[P_NZ_MAX_G], nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
+                       bias[2], P[P_ALPHA_MAX_RAD], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
+    a_lo = nz_to_alpha(c, ac, P[P_NZ_MIN_G], nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
+                       bias[2], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
+    return min(max(alpha_cmd, a_lo), a_hi)
 
 
 @njit(cache=True)
@@ -360,7 +446,7 @@ def _longitudinal_command(P, c, ac, mem, nav, tgt, dt, nsub, rho, bias, out):
     v = max(nav[N_V], 1.0)
     nz_d = 1.0  # ATTITUDE has no load-factor loop
     if mode == MODE_ATTITUDE:
-        return tgt[T_ALPHA], nz_d
+        return _alpha_within_load_limits(P, c, ac, mem, nav, tgt[T_ALPHA], rho, bias), nz_d
     if mode == MODE_PILOT:
         o = P_NZ_OMEGA
         nz_d, _, _, xn, vn = prefilter_step(
@@ -426,16 +512,20 @@ def _hedge(P, mem, u0, g1, g2):
 
 
 @njit(cache=True)
-def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2):
+def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2, vv, switched):
     """Step 4b: the alpha/beta/phi prefilters, each hedged (bounded at HEDGE_MAX_FACTOR times
-    its acceleration limit, ``hedge`` clipped in place); after a mode entry the last
-    fed-forward reference acceleration is handed over as a decaying offset; beyond |theta| =
-    80 deg the roll reference follows the aircraft (Assumption 3). Updates ``mem``; returns
-    ``(x1d, x1d_dot, x1d_ddot)``."""
+    its acceleration limit, ``hedge`` clipped in place); after a mode entry (or a switch of
+    the roll axis, ``switched``) the last fed-forward reference acceleration is handed over as
+    a decaying offset; with the Euler roll axis, beyond |theta| = 80 deg the roll reference
+    follows the aircraft (Assumption 3); with the velocity-vector roll axis (``vv``) the third
+    reference is sigma's, unbounded, at its own rate and acceleration limits. Updates ``mem``;
+    returns ``(x1d, x1d_dot, x1d_ddot)``."""
     phi, theta = nav[N_PHI], nav[N_THETA]
-    near_vertical = math.cos(theta) < COS_THETA_GUARD
-    lo = (P[P_ALPHA_MIN_RAD], -P[P_BETA_MAX_RAD], -P[P_ROLL_MAX_RAD])
-    hi = (P[P_ALPHA_MAX_RAD], P[P_BETA_MAX_RAD], P[P_ROLL_MAX_RAD])
+    near_vertical = math.cos(theta) < COS_THETA_GUARD and not vv
+    lo2 = -VV_SIGMA_LIMIT_RAD if vv else -P[P_ROLL_MAX_RAD]
+    hi2 = VV_SIGMA_LIMIT_RAD if vv else P[P_ROLL_MAX_RAD]
+    lo = (P[P_ALPHA_MIN_RAD], -P[P_BETA_MAX_RAD], lo2)
+    hi = (P[P_ALPHA_MAX_RAD], P[P_BETA_MAX_RAD], hi2)
     pf = (P_ALPHA_OMEGA, P_BETA_OMEGA, P_PHI_OMEGA)
     slot = (M_ALPHA, M_BETA, M_PHI)
     x1d = np.empty(3)
@@ -445,9 +535,14 @@ def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2):
     decay = math.exp(-dt / max(P[P_MODE_TRANSFER_TAU_S], 1e-6))
     for i in range(3):
         o = pf[i]
+        rate = P[o + 2]
+        acc = P[o + 3]
+        if i == 2 and vv:
+            rate = P[P_ROLL_VV_RATE_MAX_RAD_S]
+            acc = P[P_ROLL_VV_ACC_MAX_RAD_S2]
         # pseudo-control hedging, bounded: beyond a few times the reference's own acceleration
         # limit the deficit is saturation, which the hedge cannot usefully absorb
-        hmax = HEDGE_MAX_FACTOR * P[o + 3]
+        hmax = HEDGE_MAX_FACTOR * acc
         hedge[i] = min(max(hedge[i], -hmax), hmax)
         if i == 2 and near_vertical:
             # near the vertical the roll angle is ill-defined (Assumption 3, Eq. 7): the roll
@@ -462,13 +557,13 @@ def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2):
             mem[M_APREV + 2] = 0.0
             mem[M_XFER + 2] = 0.0
             continue
-        if entry:
+        if entry or (i == 2 and switched):
             a_new = prefilter_accel(mem[slot[i]], mem[slot[i] + 1], cmd[i], P[o], P[o + 1],
-                                    lo[i], hi[i], P[o + 2], P[o + 3])
+                                    lo[i], hi[i], rate, acc)
             mem[M_XFER + i] = mem[M_APREV + i] - a_new
         xd, vd, ad, xn, vn = prefilter_step(mem[slot[i]], mem[slot[i] + 1], cmd[i], hedge[i],
-                                            dt, nsub, P[o], P[o + 1], lo[i], hi[i], P[o + 2],
-                                            P[o + 3], mem[M_XFER + i])
+                                            dt, nsub, P[o], P[o + 1], lo[i], hi[i], rate,
+                                            acc, mem[M_XFER + i])
         x1d[i] = xd
         x1d_dot[i] = vd
         x1d_ddot[i] = ad
@@ -478,6 +573,95 @@ def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2):
         mem[M_XFER + i] *= decay
     mem[M_ENTRY] = 0.0
     return x1d, x1d_dot, x1d_ddot
+
+
+@njit(cache=True)
+def _inversion_tau_s(P, nav, rho):
+    """Time constant of the q and elevator low-passes inside the n_z inversion [s]:
+    ``inversion_tau_s``, lengthened in proportion below ``inversion_qbar_ref_pa`` of dynamic
+    pressure. The elevator a pitch manoeuvre needs grows as 1/qbar, and through the
+    inversion's C_Z(de_lp) it moves the alpha command the same way: at low speed (after a
+    max-performance turn) that feedback made the pitch loop oscillate (alpha 1-13 deg,
+    n_z -0.3..2 g for 6 s); the longer low-pass keeps its loop gain as at the reference."""
+    v = max(nav[N_V], 1.0)
+    qbar = 0.5 * rho * v * v
+    tau = P[P_INVERSION_TAU_S]
+    q_ref = P[P_INVERSION_QBAR_REF_PA]
+    if qbar >= q_ref:
+        return tau
+    return tau * q_ref / max(qbar, 1.0)
+
+
+@njit(cache=True)
+def _alpha_for_gate(P, c, ac, mem, nav, tgt, rho, bias, alpha_cmd):
+    """The alpha command, and in PILOT the alpha the load-factor TARGET needs (Eq. 18 at the
+    present state), so a roll into a hard pull starts on the velocity-vector axis before the
+    load-factor reference has ramped up [rad]."""
+    if int(tgt[T_MODE]) != MODE_PILOT:
+        return alpha_cmd
+    v = max(nav[N_V], 1.0)
+    a_t = nz_to_alpha(c, ac, min(max(tgt[T_NZ], P[P_NZ_MIN_G]), P[P_NZ_MAX_G]), nav[N_BETA],
+                      mem[M_QLP], mem[M_DELP], v, rho, bias[2], P[P_ALPHA_MAX_RAD],
+                      P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
+    return max(alpha_cmd, a_t)
+
+
+@njit(cache=True)
+def _roll_axis(P, mem, nav, tgt, alpha_cmd):
+    """Step 3a: which roll axis the laws use: 1 (the velocity vector, sigma) in PILOT and
+    ATTITUDE from ``roll_vv_alpha_rad`` (of alpha or of the alpha command, so that a roll
+    into a hard pull starts on that axis) or ``roll_vv_theta_rad`` on, until both alphas and
+    |theta| are back below them by the hystereses with the aircraft upright; 0 (the paper's
+    Euler roll angle) otherwise. Returns ``(vv, switched)``; updates ``mem``."""
+    mode = int(tgt[T_MODE])
+    was = mem[M_VV] > 0.5
+    alpha, theta, phi = max(nav[N_ALPHA], alpha_cmd), nav[N_THETA], nav[N_PHI]
+    if mode != MODE_PILOT and mode != MODE_ATTITUDE:
+        vv = False
+    elif was:
+        vv = not (alpha < P[P_ROLL_VV_ALPHA_RAD] - VV_ALPHA_HYSTERESIS_RAD
+                  and abs(theta) < P[P_ROLL_VV_THETA_RAD] - VV_THETA_HYSTERESIS_RAD
+                  and abs(phi) < VV_UPRIGHT_RAD)
+    else:
+        vv = alpha > P[P_ROLL_VV_ALPHA_RAD] or abs(theta) > P[P_ROLL_VV_THETA_RAD]
+    mem[M_VV] = 1.0 if vv else 0.0
+    if vv and not was:
+        mem[M_SIGMA] = 0.0
+    return vv, vv != was
+
+
+@njit(cache=True)
+def _vv_roll_command(mem, nav, gb, bank_cmd, switched, dt):
+    """Step 3b: the sigma command capturing the bank target ``bank_cmd`` [rad] as a bank of
+    the velocity vector, ``sigma + wrap(bank_cmd - mu)``, weighted towards holding the last
+    command (the wings where they are) where mu is undefined or the target is out of reach
+    (``VV_COS_GAMMA_*``, ``VV_CAPTURE_*``); on a switch the hold starts at the present.
+    Updates ``mem``; returns the command [rad]."""
+    mu, cos_gamma = velocity_bank(nav[N_ALPHA], nav[N_BETA], gb)
+    err = wrap_pi(bank_cmd - mu)
+    w_gamma = (cos_gamma - VV_COS_GAMMA_ZERO) / (VV_COS_GAMMA_FULL - VV_COS_GAMMA_ZERO)
+    w_err = (VV_CAPTURE_ZERO_RAD - abs(err)) / (VV_CAPTURE_ZERO_RAD - VV_CAPTURE_FULL_RAD)
+    w = min(max(w_gamma, 0.0), 1.0) * min(max(w_err, 0.0), 1.0)
+    sigma = mem[M_SIGMA]
+    prev = sigma if switched else mem[M_SIGMA_CMD]
+    # low-passed: mu moves with beta at high alpha, and an outer loop as fast as the inner
+    # one would feed the sideslip straight into the roll command
+    cmd = prev + w * _lp_gain(dt, VV_CAPTURE_TAU_S) * (sigma + err - prev)
+    mem[M_SIGMA_CMD] = cmd
+    return cmd
+
+
+@njit(cache=True)
+def _switch_roll_axis(P, mem, nav, vv, f1, g1, x2):
+    """Bumpless re-initialisation of the roll prefilter at a switch of the roll axis: at the
+    state (sigma = 0 or the Euler roll) with the rate that makes z2 = 0, as on a mode entry."""
+    chi_term = P[P_KI_ALPHA + 2] * mem[M_CHI + 2]
+    rate = f1[2] + g1[2, 0] * x2[0] + g1[2, 1] * x2[1] + g1[2, 2] * x2[2]
+    if vv:
+        mem[M_PHI] = mem[M_SIGMA]
+    else:
+        mem[M_PHI] = nav[N_PHI]
+    mem[M_PHI + 1] = rate + chi_term
 
 
 @njit(cache=True)
@@ -534,7 +718,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     x2 = np.array((p, q, r))
 
     # 1. estimates
-    update_estimates(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU_S], P[P_INVERSION_TAU_S],
+    update_estimates(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU_S], _inversion_tau_s(P, nav, rho),
                      P[P_MOMENT_BIAS_TAU_S], MOMENT_BIAS_MAX_GAP_PERIODS / P[P_CONTROL_RATE_HZ])
     bias = P[P_BIAS_GAIN] * mem[M_BIAS:M_BIAS + 3]
     d2 = P[P_MOMENT_BIAS_GAIN] * mem[M_D2:M_D2 + 3]
@@ -545,19 +729,40 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     alpha_cmd, nz_d = _longitudinal_command(P, c, ac, mem, nav, tgt, dt, nsub, rho, bias, out)
     beta_cmd, phi_cmd = _lateral_commands(P, ac, nav, tgt, nz_d, out)
     out[O_ALPHA_CMD] = alpha_cmd
+    vv, switched = _roll_axis(P, mem, nav, tgt, _alpha_for_gate(P, c, ac, mem, nav, tgt, rho,
+                                                               bias, alpha_cmd))
+    gb = gravity_direction(phi, theta)
+    if vv:
+        phi_cmd = _vv_roll_command(mem, nav, gb, phi_cmd, switched, dt)
+        x1[2] = mem[M_SIGMA]
     # 4. hedge and the x1 prefilters
-    f1, g1 = design_x1(c, ac, alpha, beta, phi, theta, v, rho, thrust, u0, bias)
+    if vv:
+        f1, g1 = design_x1_vv(c, ac, alpha, beta, gb, v, rho, thrust, u0, bias)
+    else:
+        f1, g1 = design_x1(c, ac, alpha, beta, phi, theta, v, rho, thrust, u0, bias)
+    if switched:
+        _switch_roll_axis(P, mem, nav, vv, f1, g1, x2)
     _, g2 = design_x2(c, ac, alpha, beta, p, q, r, v, rho, u0)
     hedge = _hedge(P, mem, u0, g1, g2)
     x1d, x1d_dot, x1d_ddot = _x1_references(P, mem, nav, dt, nsub,
-                                            (alpha_cmd, beta_cmd, phi_cmd), hedge, f1, g1, x2)
+                                            (alpha_cmd, beta_cmd, phi_cmd), hedge, f1, g1, x2,
+                                            vv, switched)
     # 5. integrator gates, then the backstepping law
     ki = np.array((P[P_KI_ALPHA], P[P_KI_ALPHA + 1], P[P_KI_ALPHA + 2]))
     chi = mem[M_CHI:M_CHI + 3].copy()
     gate = _integrator_gates(P, mem, x1, x1d)
-    (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
-     v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot, x1d_ddot, P[P_K1],
-                                P[P_K2], ki, v, rho, thrust, u0, bias, d2, P[P_X2D_DOT_STEP_S])
+    if vv:
+        (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
+         v2_dot) = backstepping_law_vv(c, ac, x1, x2, gb, chi, gate, x1d, x1d_dot, x1d_ddot,
+                                       P[P_K1], P[P_K2], ki, v, rho, thrust, u0, bias, d2,
+                                       P[P_X2D_DOT_STEP_S])
+        # sigma integrates the stability-axis roll rate (forward, over this control period)
+        mem[M_SIGMA] += dt * (p * math.cos(alpha) + r * math.sin(alpha))
+    else:
+        (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
+         v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot, x1d_ddot,
+                                    P[P_K1], P[P_K2], ki, v, rho, thrust, u0, bias, d2,
+                                    P[P_X2D_DOT_STEP_S])
     u_cmd = _clip_surfaces(ac, mem, u)
     # 6. integrators
     chi_dot = _integrate(P, mem, dt, chi, gate, z1)
@@ -574,7 +779,8 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     out[O_THR] = thr
     out[O_ALPHA_REF] = x1d[0]
     out[O_BETA_REF] = x1d[1]
-    out[O_PHI_REF] = x1d[2]
+    # with the velocity-vector roll axis: the roll plus sigma's reference error
+    out[O_PHI_REF] = wrap_pi(phi + x1d[2] - x1[2]) if vv else x1d[2]
     out[O_V_REF] = v_d
     out[O_V1] = v1
     out[O_V2] = v2

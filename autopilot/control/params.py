@@ -166,6 +166,35 @@ class ControlParams:
     throttle_max: float = 1.0
     """Highest throttle lever command [0..1]."""
 
+    # --- roll about the velocity vector at the edges of the envelope (issue 13) ---------
+    roll_vv_alpha_rad: float = 15.0 * DEG_TO_RAD
+    """PILOT and ATTITUDE roll about the velocity vector (stability-axis roll rate, rudder
+    coordinating, no Euler angle) from this alpha [rad] (back to the paper's Euler roll law
+    3 deg below it, with |theta| and |roll| small again)."""
+    roll_vv_theta_rad: float = 60.0 * DEG_TO_RAD
+    """... or from this |theta| [rad] (back 15 deg below it, upright): through the vertical
+    the wings are held and a bank target is captured only where the bank of the velocity
+    vector is defined (|gamma| < 60 deg) and within 100 deg of it."""
+    roll_vv_rate_max_rad_s: float = 45.0 * DEG_TO_RAD
+    """Rate limit of the velocity-vector roll reference [rad/s]."""
+    roll_vv_acc_max_rad_s2: float = 60.0 * DEG_TO_RAD
+    """Acceleration limit of the velocity-vector roll reference [rad/s^2]."""
+
+    inversion_qbar_ref_pa: float = 9000.0
+    """Below this dynamic pressure [Pa] the inversion's low-pass time constant grows as
+    ``inversion_tau_s * qbar_ref / qbar`` (its loop through the elevator keeps its gain at
+    low speed); above it (the paper's conditions) it is ``inversion_tau_s``."""
+
+    # --- the whole engine in the speed law (issue 13) ----------------------------------
+    speed_boost_min_mps: float = 30.0
+    """Speed increases larger than this (target minus airspeed reference) [m/s] are flown at
+    the acceleration the engine gives (``speed_thrust_share``); smaller ones, and every
+    deceleration, at ``speed_rate_max`` as before."""
+    speed_thrust_share: float = 0.7
+    """Share of the acceleration at full throttle (military and afterburner, on-board thrust
+    map, at the present drag and flight path) the airspeed reference may use in a large
+    increase (0: always ``speed_rate_max``) [-]."""
+
     # --- MISSION mode guidance (autopilot.guidance) -----------------------------------
     mission_acceptance_radius_m: float = 1500.0
     """Acceptance radius of a NAV_WAYPOINT whose param2 is 0 [m]."""
@@ -209,7 +238,7 @@ class ControlParams:
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
         for name in ("bias_gain", "moment_bias_gain", "hedge_alpha", "hedge_beta", "hedge_phi",
-                     "hedge_speed"):
+                     "hedge_speed", "speed_thrust_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name}: must be in [0, 1], got {getattr(self, name)!r}")
         for axis in ("alpha", "beta", "phi", "nz", "alt", "speed"):
@@ -262,6 +291,17 @@ class ControlParams:
             raise ValueError("mission_approach_rad: must be below 90 deg")
         if self.mission_climb_rate_mps > self.climb_rate_max_mps:
             raise ValueError("mission_climb_rate_mps: must not exceed climb_rate_max_mps")
+        if not 5.0 * DEG_TO_RAD <= self.roll_vv_alpha_rad <= self.alpha_max_rad + DEG_TO_RAD:
+            raise ValueError("roll_vv_alpha_rad: must be in [5 deg, alpha_max_rad + 1 deg]")
+        if not 30.0 * DEG_TO_RAD <= self.roll_vv_theta_rad <= 80.0 * DEG_TO_RAD:
+            raise ValueError("roll_vv_theta_rad: must be in [30, 80] deg")
+        if self.roll_vv_rate_max_rad_s <= 0.0 or self.roll_vv_acc_max_rad_s2 <= 0.0:
+            raise ValueError("roll_vv_rate_max_rad_s: the velocity-vector roll limits must "
+                             "be > 0")
+        if self.inversion_qbar_ref_pa <= 0.0:
+            raise ValueError("inversion_qbar_ref_pa: must be > 0")
+        if self.speed_boost_min_mps <= 0.0:
+            raise ValueError("speed_boost_min_mps: must be > 0")
         if self.airspeed_min_mps < 30.0:
             raise ValueError("airspeed_min_mps: must be >= 30 m/s")
         if self.gcs_timeout_s < 0.0:
@@ -353,6 +393,13 @@ PARAM_TABLE: Mapping[str, ParamSpec] = MappingProxyType({
     "VPF_ZETA": _p("speed_zeta", 0.3, 3.0, "-"),
     "VPF_RATE": _p("speed_rate_max", 0.1, 20.0, "m/s^2"),
     "VPF_ACC": _p("speed_acc_max", 0.05, 20.0, "m/s^3"),
+    "NZI_QBAR_REF": _p("inversion_qbar_ref_pa", 100.0, 100000.0, "Pa"),
+    "VV_ALPHA": _p("roll_vv_alpha_rad", 5.0 * DEG_TO_RAD, 41.0 * DEG_TO_RAD, "rad"),
+    "VV_THETA": _p("roll_vv_theta_rad", 30.0 * DEG_TO_RAD, 80.0 * DEG_TO_RAD, "rad"),
+    "VV_RATE": _p("roll_vv_rate_max_rad_s", 0.05, 5.0, "rad/s"),
+    "VV_ACC": _p("roll_vv_acc_max_rad_s2", 0.1, 20.0, "rad/s^2"),
+    "VPF_BOOST_MIN": _p("speed_boost_min_mps", 1.0, 300.0, "m/s"),
+    "VPF_THR_SHARE": _p("speed_thrust_share", 0.0, 1.0, "-"),
     "MODE_XFER_TAU": _p("mode_transfer_tau_s", 0.005, 2.0, "s"),
     "PF_SUBSTEPS": _p("prefilter_substeps", 1, 64, "-"),
     "NZ_INV_TAU": _p("inversion_tau_s", 0.0, 5.0, "s"),

@@ -1,0 +1,120 @@
+"""Issue 13's targets at the edges of the envelope, on offline closed-loop flights
+(``gcs_tools.flight.simulate``: the plant, the wire codec and the laws, no sockets) of the
+scenarios ``scenarios/envelope-*.yaml`` with the default gains, asserted on simulation time:
+
+- the max-performance turn (PILOT 9 g, roll 80 deg at 4500 m / 175 m/s for 7 s, then 1 g
+  wings level): alpha <= 26 deg, |beta| <= 2 deg, surfaces on a position limit <= 0.5 s in
+  total, within 0.2 g of 1 g from 7 s after the roll-out;
+- the loop (PILOT 6 g from t = 2 s at 4500 m / 300 m/s, lateral input centred, AUTOPILOT at
+  t = 28 s, where the loop ends; the issue's point-mass estimate of 34-37 s assumed 300 m/s
+  throughout, the loop flown here slows to 200 m/s over the top and ends 26 s after the pull;
+  at 36 s it would be 8 s into a second loop, nose up at 90 m/s): |beta| <= 2 deg, surfaces
+  on a limit <= 0.5 s, airspeed >= 80 m/s, level and upright at 60 s (|roll| <= 5 deg,
+  |climb rate| <= 5 m/s);
+- the speed law with the whole engine: +40 m/s at 8000 m / 200 m/s in AUTOPILOT within
+  0.5 m/s 20 s after the step (in afterburner), the deceleration back by the unchanged law;
+- envelope protection in ATTITUDE: an alpha target beyond the load limit stops at 9 g.
+
+One plant per flight in the suite (hi-fi turn and acceleration, lo-fi loop; the other plant's
+figures are in the issue's closing note), to keep the suite's time.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from autopilot.control.backstepping import gravity_direction, velocity_bank
+from gcs_tools.flight.scenario import parse_scenario
+from gcs_tools.flight.simulate import SimulationResult, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+SURFACE_LIMITS_DEG = {"elevator": 25.0, "aileron": 21.5, "rudder": 30.0}  # sitl/actuators
+LIMIT_TOLERANCE_DEG = 0.01
+
+
+def _fly(name: str, aero: str, **changes: Any) -> SimulationResult:
+    data = yaml.safe_load((ROOT / "scenarios" / f"{name}.yaml").read_text())
+    data["aircraft"]["aero"] = aero
+    data["name"] = f"{name}-{aero}"
+    data.update(changes)
+    return simulate(parse_scenario(data, f"{name}.yaml"))
+
+
+def _time_on_limits_s(r: SimulationResult) -> float:
+    t = r.columns["t_s"]
+    dt = float(t[1] - t[0])
+    total = 0.0
+    for surface, limit in SURFACE_LIMITS_DEG.items():
+        on = np.abs(r.columns[f"{surface}_deg"]) >= limit - LIMIT_TOLERANCE_DEG
+        total += float(np.count_nonzero(on)) * dt
+    return total
+
+
+def test_max_performance_turn_hifi() -> None:
+    r = _fly("envelope-turn", "hifi")
+    c = r.columns
+    t = c["t_s"]
+    assert r.completed
+    assert float(np.max(c["alpha_deg"])) <= 26.0
+    assert float(np.max(np.abs(c["beta_deg"]))) <= 2.0
+    assert _time_on_limits_s(r) <= 0.5
+    rollout_s = 8.0  # the scenario's 1 g wings-level entry
+    after = t >= rollout_s + 7.0
+    assert float(np.max(np.abs(c["nz_g"][after] - 1.0))) <= 0.2
+    # the bank was flown as a bank of the velocity vector: 80 deg, held, no wobble
+    banked = (t >= 4.0) & (t <= rollout_s)
+    mu = np.degrees([velocity_bank(a, b, gravity_direction(ph, th))[0] for a, b, ph, th in zip(
+        np.radians(c["alpha_deg"][banked]), np.radians(c["beta_deg"][banked]),
+        np.radians(c["phi_deg"][banked]), np.radians(c["theta_deg"][banked]), strict=True)])
+    assert float(np.max(np.abs(mu - 80.0))) <= 6.0  # measured 4.8 (the roll-in overshoot)
+
+
+def test_loop_lofi() -> None:
+    r = _fly("envelope-loop", "lofi")
+    c = r.columns
+    assert r.completed
+    assert float(np.max(c["theta_deg"])) > 85.0  # it did go through the vertical
+    assert float(np.max(np.abs(c["beta_deg"]))) <= 2.0
+    assert _time_on_limits_s(r) <= 0.5
+    assert float(np.min(c["airspeed_mps"])) >= 80.0
+    assert abs(float(c["phi_deg"][-1])) <= 5.0
+    assert abs(float(c["climb_rate_mps"][-1])) <= 5.0
+    assert r.modes[-1] == "AUTOPILOT"
+
+
+@pytest.mark.parametrize("aero", ["hifi"])
+def test_acceleration_with_the_whole_engine(aero: str) -> None:
+    step_s, back_s = 5.0, 35.0
+    r = _fly("envelope-accel", aero)
+    c = r.columns
+    t = c["t_s"]
+    v = c["airspeed_mps"]
+    settle = (t >= step_s + 20.0) & (t < back_s)
+    assert float(np.max(np.abs(v[settle] - 240.0))) <= 0.5
+    assert float(np.max(c["throttle"][(t > step_s) & (t < step_s + 15.0)])) > 0.77  # afterburner
+    # the deceleration back is the unchanged law's: its reference at most speed_rate_max
+    # (2 m/s^2; at 8000 m the idle engine and the drag give less, so it is hedged to that)
+    back = t > back_s
+    v_ref = c["airspeed_ref_mps"][back]
+    assert float(np.min(np.diff(v_ref))) / float(t[1] - t[0]) >= -2.0 - 1e-9
+    assert float(np.min(c["throttle"][back])) == 0.0
+
+
+def test_attitude_alpha_target_is_held_to_the_load_limit() -> None:
+    """Envelope protection in the reference generation: ATTITUDE's alpha target of 25 deg at
+    300 m/s would be far beyond 9 g; the alpha command stops where the on-board inversion
+    gives nz_max_g, with no overshoot beyond 0.3 g (measured 8.99 g at alpha 12.6 deg)."""
+    data = {"name": "envelope-attitude-alpha", "aircraft": {"aero": "hifi", "xcg": 0.35},
+            "trim": {"altitude_m": 4500, "airspeed_mps": 300}, "duration_s": 6,
+            "commands": [{"at_s": 0, "mode": "ATTITUDE"}, {"at_s": 1, "alpha_deg": 25},
+                         {"at_s": 4, "alpha_deg": 2}]}
+    r = simulate(parse_scenario(data, "inline"))
+    c = r.columns
+    assert float(np.max(c["nz_g"])) <= 9.0 + 0.3
+    assert float(np.max(c["nz_g"])) >= 8.5  # it did pull to the limit
+    assert _time_on_limits_s(r) == 0.0
