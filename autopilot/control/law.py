@@ -11,15 +11,23 @@ Order inside a step (all at the nav time t_k, then advanced to t_k + dt):
     angular-acceleration (moment) bias ``d2 = lowpass(x2_dot_measured - F2(x, u_measured))``
     with x2_dot_measured the difference of this frame's and the last frame's body rates over
     their time stamps (:func:`autopilot.control.backstepping.moment_bias_step`);
- 2. airspeed prefilter (hedged against throttle saturation) and throttle law (Eq. 30);
- 3. outer longitudinal loop of the mode -> alpha command (ATTITUDE: the target; PILOT:
-    prefiltered n_z -> C_Z inversion; AUTOPILOT: altitude -> flight path -> n_z (limited
-    to the AUTOPILOT band) -> inversion), lateral commands (roll target or heading hold,
-    beta 0 outside ATTITUDE);
+ 2. airspeed prefilter (hedged against throttle saturation; in a speed increase beyond
+    ``speed_boost_min_mps`` its rate limit is a share of the full engine's acceleration,
+    military and afterburner) and throttle law (Eq. 30);
+ 3. outer longitudinal loop of the mode -> alpha command (ATTITUDE: the target, held
+    within the alphas of the n_z limits; PILOT: prefiltered n_z -> C_Z inversion;
+    AUTOPILOT: altitude -> flight path -> n_z (limited to the AUTOPILOT band) ->
+    inversion), lateral commands (roll target or heading hold, beta 0 outside ATTITUDE);
+    the roll axis: the paper's Euler roll angle, or in PILOT/ATTITUDE at high alpha (of
+    the state, the command or PILOT's n_z target) and steep pitch the roll about the
+    velocity vector sigma (:func:`autopilot.control.backstepping.backstepping_law_vv`),
+    whose command captures the roll target as a bank of the velocity vector and holds the
+    wings where that bank is undefined (near gamma = +-90 deg) or out of reach (inverted);
  4. hedge ``H G1 g2 (u_cmd(k-1) - u_measured(k))`` (bounded at 3x each reference's
-    acceleration limit) and the alpha/beta/phi prefilters; after a mode entry the last
-    fed-forward reference acceleration is handed over as a decaying offset; beyond
-    |theta| = 80 deg the roll reference follows the aircraft (Assumption 3);
+    acceleration limit) and the alpha/beta/phi (sigma) prefilters; after a mode entry or
+    a switch of the roll axis the last fed-forward reference acceleration is handed over
+    as a decaying offset; on the Euler axis beyond |theta| = 80 deg the roll reference
+    follows the aircraft (Assumption 3);
  5. backstepping law (cancelling ``d2`` as a known disturbance); surface commands clipped
     to the position limits (the hedge, not the clip, is what keeps the loop consistent with
     the limits);
@@ -42,7 +50,12 @@ from autopilot.control.backstepping import (
     design_x2,
     gravity_direction,
     moment_bias_step,
-    velocity_bank,
+)
+from autopilot.control.envelope import (
+    VV_SIGMA_LIMIT_RAD,
+    inversion_tau_s,
+    sigma_command,
+    velocity_vector_axis,
 )
 from autopilot.control.lyapunov import lyapunov_model_rates
 from autopilot.control.outer import (
@@ -195,25 +208,6 @@ HEDGE_MAX_FACTOR = 3.0
 """The hedge on each x1 reference is bounded by this multiple of its acceleration limit."""
 COS_THETA_GUARD = math.cos(80.0 * math.pi / 180.0)
 """Beyond |theta| = 80 deg the roll reference is slaved to the aircraft."""
-
-VV_SIGMA_LIMIT_RAD = 1.0e3
-"""sigma, the roll about the velocity vector, has no magnitude limit (a stand-in bound)."""
-VV_ALPHA_HYSTERESIS_RAD = 3.0 * math.pi / 180.0
-VV_THETA_HYSTERESIS_RAD = 15.0 * math.pi / 180.0
-VV_UPRIGHT_RAD = 0.5 * math.pi
-"""The Euler roll law returns only with |roll| below this (never inverted over a loop's top)."""
-VV_COS_GAMMA_FULL = math.cos(45.0 * math.pi / 180.0)
-VV_COS_GAMMA_ZERO = math.cos(60.0 * math.pi / 180.0)
-"""The bank target is captured fully while cos(gamma) is above the first, not at all below
-the second (the velocity vector's bank is undefined at gamma = +-90 deg): wings held there."""
-VV_CAPTURE_FULL_RAD = 100.0 * math.pi / 180.0
-VV_CAPTURE_ZERO_RAD = 120.0 * math.pi / 180.0
-"""A bank target within the first of the velocity vector's bank is captured, beyond the
-second it is not (the wings are held: upside down over the top of a loop the target of a
-wings-level pull is 180 deg away, and rolling there while pulling departs)."""
-
-VV_CAPTURE_TAU_S = 0.5
-"""Time constant of the bank capture's sigma command [s]."""
 
 SPEED_RISING_MARGIN_MPS2 = 0.01
 """The airspeed reference counts as still rising from a large increase while its rate exceeds
@@ -577,19 +571,9 @@ def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2, vv, switched):
 
 @njit(cache=True)
 def _inversion_tau_s(P, nav, rho):
-    """Time constant of the q and elevator low-passes inside the n_z inversion [s]:
-    ``inversion_tau_s``, lengthened in proportion below ``inversion_qbar_ref_pa`` of dynamic
-    pressure. The elevator a pitch manoeuvre needs grows as 1/qbar, and through the
-    inversion's C_Z(de_lp) it moves the alpha command the same way: at low speed (after a
-    max-performance turn) that feedback made the pitch loop oscillate (alpha 1-13 deg,
-    n_z -0.3..2 g for 6 s); the longer low-pass keeps its loop gain as at the reference."""
+    """:func:`autopilot.control.envelope.inversion_tau_s` at the present dynamic pressure."""
     v = max(nav[N_V], 1.0)
-    qbar = 0.5 * rho * v * v
-    tau = P[P_INVERSION_TAU_S]
-    q_ref = P[P_INVERSION_QBAR_REF_PA]
-    if qbar >= q_ref:
-        return tau
-    return tau * q_ref / max(qbar, 1.0)
+    return inversion_tau_s(P[P_INVERSION_TAU_S], P[P_INVERSION_QBAR_REF_PA], 0.5 * rho * v * v)
 
 
 @njit(cache=True)
@@ -607,48 +591,18 @@ def _alpha_for_gate(P, c, ac, mem, nav, tgt, rho, bias, alpha_cmd):
 
 
 @njit(cache=True)
-def _roll_axis(P, mem, nav, tgt, alpha_cmd):
-    """Step 3a: which roll axis the laws use: 1 (the velocity vector, sigma) in PILOT and
-    ATTITUDE from ``roll_vv_alpha_rad`` (of alpha or of the alpha command, so that a roll
-    into a hard pull starts on that axis) or ``roll_vv_theta_rad`` on, until both alphas and
-    |theta| are back below them by the hystereses with the aircraft upright; 0 (the paper's
-    Euler roll angle) otherwise. Returns ``(vv, switched)``; updates ``mem``."""
+def _roll_axis(P, mem, nav, tgt, alpha_gate):
+    """Step 3a: the roll axis (:func:`autopilot.control.envelope.velocity_vector_axis`);
+    sigma restarts at 0 when it comes on. Returns ``(vv, switched)``; updates ``mem``."""
     mode = int(tgt[T_MODE])
     was = mem[M_VV] > 0.5
-    alpha, theta, phi = max(nav[N_ALPHA], alpha_cmd), nav[N_THETA], nav[N_PHI]
-    if mode != MODE_PILOT and mode != MODE_ATTITUDE:
-        vv = False
-    elif was:
-        vv = not (alpha < P[P_ROLL_VV_ALPHA_RAD] - VV_ALPHA_HYSTERESIS_RAD
-                  and abs(theta) < P[P_ROLL_VV_THETA_RAD] - VV_THETA_HYSTERESIS_RAD
-                  and abs(phi) < VV_UPRIGHT_RAD)
-    else:
-        vv = alpha > P[P_ROLL_VV_ALPHA_RAD] or abs(theta) > P[P_ROLL_VV_THETA_RAD]
+    vv = velocity_vector_axis(was, mode == MODE_PILOT or mode == MODE_ATTITUDE,
+                              max(nav[N_ALPHA], alpha_gate), nav[N_THETA], nav[N_PHI],
+                              P[P_ROLL_VV_ALPHA_RAD], P[P_ROLL_VV_THETA_RAD])
     mem[M_VV] = 1.0 if vv else 0.0
     if vv and not was:
         mem[M_SIGMA] = 0.0
     return vv, vv != was
-
-
-@njit(cache=True)
-def _vv_roll_command(mem, nav, gb, bank_cmd, switched, dt):
-    """Step 3b: the sigma command capturing the bank target ``bank_cmd`` [rad] as a bank of
-    the velocity vector, ``sigma + wrap(bank_cmd - mu)``, weighted towards holding the last
-    command (the wings where they are) where mu is undefined or the target is out of reach
-    (``VV_COS_GAMMA_*``, ``VV_CAPTURE_*``); on a switch the hold starts at the present.
-    Updates ``mem``; returns the command [rad]."""
-    mu, cos_gamma = velocity_bank(nav[N_ALPHA], nav[N_BETA], gb)
-    err = wrap_pi(bank_cmd - mu)
-    w_gamma = (cos_gamma - VV_COS_GAMMA_ZERO) / (VV_COS_GAMMA_FULL - VV_COS_GAMMA_ZERO)
-    w_err = (VV_CAPTURE_ZERO_RAD - abs(err)) / (VV_CAPTURE_ZERO_RAD - VV_CAPTURE_FULL_RAD)
-    w = min(max(w_gamma, 0.0), 1.0) * min(max(w_err, 0.0), 1.0)
-    sigma = mem[M_SIGMA]
-    prev = sigma if switched else mem[M_SIGMA_CMD]
-    # low-passed: mu moves with beta at high alpha, and an outer loop as fast as the inner
-    # one would feed the sideslip straight into the roll command
-    cmd = prev + w * _lp_gain(dt, VV_CAPTURE_TAU_S) * (sigma + err - prev)
-    mem[M_SIGMA_CMD] = cmd
-    return cmd
 
 
 @njit(cache=True)
@@ -733,7 +687,9 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
                                                                bias, alpha_cmd))
     gb = gravity_direction(phi, theta)
     if vv:
-        phi_cmd = _vv_roll_command(mem, nav, gb, phi_cmd, switched, dt)
+        phi_cmd = sigma_command(mem[M_SIGMA], mem[M_SIGMA_CMD], alpha, beta, gb, phi_cmd,
+                                switched, dt)
+        mem[M_SIGMA_CMD] = phi_cmd
         x1[2] = mem[M_SIGMA]
     # 4. hedge and the x1 prefilters
     if vv:
