@@ -11,21 +11,30 @@ Order inside a step (all at the nav time t_k, then advanced to t_k + dt):
     angular-acceleration (moment) bias ``d2 = lowpass(x2_dot_measured - F2(x, u_measured))``
     with x2_dot_measured the difference of this frame's and the last frame's body rates over
     their time stamps (:func:`autopilot.control.backstepping.moment_bias_step`);
- 2. airspeed prefilter (hedged against throttle saturation) and throttle law (Eq. 30);
- 3. outer longitudinal loop of the mode -> alpha command (ATTITUDE: the target; PILOT:
-    prefiltered n_z -> C_Z inversion; AUTOPILOT: altitude -> flight path -> n_z (limited
-    to the AUTOPILOT band) -> inversion), lateral commands (roll target or heading hold,
-    beta 0 outside ATTITUDE);
+ 2. airspeed prefilter (hedged against throttle saturation; in a speed increase beyond
+    ``speed_boost_min_mps`` its rate limit is a share of the full engine's acceleration,
+    military and afterburner) and throttle law (Eq. 30);
+ 3. outer longitudinal loop of the mode -> alpha command (ATTITUDE: the target, held
+    within the alphas of the n_z limits; PILOT: prefiltered n_z -> C_Z inversion;
+    AUTOPILOT: altitude -> flight path -> n_z (limited to the AUTOPILOT band) ->
+    inversion), lateral commands (roll target or heading hold, beta 0 outside ATTITUDE);
+    the roll axis: the paper's Euler roll angle, or in PILOT/ATTITUDE at high alpha (of
+    the state, the command or PILOT's n_z target) and steep pitch the roll about the
+    velocity vector sigma (:func:`autopilot.control.backstepping.backstepping_law_vv`),
+    whose command captures the roll target as a bank of the velocity vector and holds the
+    wings where that bank is undefined (near gamma = +-90 deg) or out of reach (inverted);
  4. hedge ``H G1 g2 (u_cmd(k-1) - u_measured(k))`` (bounded at 3x each reference's
-    acceleration limit) and the alpha/beta/phi prefilters; after a mode entry the last
-    fed-forward reference acceleration is handed over as a decaying offset; beyond
-    |theta| = 80 deg the roll reference follows the aircraft (Assumption 3);
+    acceleration limit) and the alpha/beta/phi (sigma) prefilters; after a mode entry or
+    a switch of the roll axis the last fed-forward reference acceleration is handed over
+    as a decaying offset; on the Euler axis beyond |theta| = 80 deg the roll reference
+    follows the aircraft (Assumption 3);
  5. the inner law selected by ``CTRL_LAW``: backstepping (cancelling ``d2`` as a known
     disturbance; the default), the gain-scheduled PI-LQR (:mod:`autopilot.control.lqr`) or
     the two-time-scale NDI (:mod:`autopilot.control.ndi`), on the same references, hedge,
-    estimates and limits; a change of law is handed over bumplessly at the step that sees
-    it (:func:`_baseline_law`); surface commands clipped to the position limits (the hedge,
-    not the clip, is what keeps the loop consistent with the limits);
+    estimates and limits (the baselines fly the paper's Euler roll axis: the velocity-vector
+    roll of step 3 is backstepping's); a change of law is handed over bumplessly at the step
+    that sees it (:func:`_baseline_law`); surface commands clipped to the position limits
+    (the hedge, not the clip, is what keeps the loop consistent with the limits);
  6. integrators ``chi += dt z1`` on axes whose error is inside the integration zone and
     whose surface was not saturated (frozen otherwise), bounded.
 """
@@ -39,15 +48,31 @@ from numba import njit
 
 from autopilot.control.backstepping import (
     backstepping_law,
+    backstepping_law_vv,
     design_x1,
+    design_x1_vv,
     design_x2,
+    gravity_direction,
     moment_bias_step,
     solve3,
+)
+from autopilot.control.envelope import (
+    VV_SIGMA_LIMIT_RAD,
+    inversion_tau_s,
+    sigma_command,
+    velocity_vector_axis,
 )
 from autopilot.control.lqr import lqr_law, lqr_schedule
 from autopilot.control.lyapunov import lyapunov_model_rates, lyapunov_values
 from autopilot.control.ndi import ndi_law
-from autopilot.control.outer import altitude_law, heading_to_bank, nz_to_alpha, velocity_law
+from autopilot.control.outer import (
+    altitude_law,
+    heading_to_bank,
+    nz_to_alpha,
+    speed_dynamics,
+    velocity_law,
+    wrap_pi,
+)
 from autopilot.control.param_layout import (
     P_AIRSPEED_MAX_MPS,
     P_AIRSPEED_MIN_MPS,
@@ -72,6 +97,7 @@ from autopilot.control.param_layout import (
     P_HEDGE_SPEED,
     P_INTEGRAL_LIMIT_RAD_S,
     P_INTEGRAL_ZONE_RAD,
+    P_INVERSION_QBAR_REF_PA,
     P_INVERSION_TAU_S,
     P_K1,
     P_K2,
@@ -93,12 +119,19 @@ from autopilot.control.param_layout import (
     P_PHI_OMEGA,
     P_PREFILTER_SUBSTEPS,
     P_ROLL_MAX_RAD,
+    P_ROLL_VV_ACC_MAX_RAD_S2,
+    P_ROLL_VV_ALPHA_RAD,
+    P_ROLL_VV_RATE_MAX_RAD_S,
+    P_ROLL_VV_THETA_RAD,
+    P_SPEED_BOOST_MIN_MPS,
     P_SPEED_OMEGA,
+    P_SPEED_THRUST_SHARE,
     P_THROTTLE_MAX,
     P_THROTTLE_MIN,
     P_X2D_DOT_STEP_S,
 )
 from autopilot.control.prefilter import prefilter_accel, prefilter_step
+from autopilot.control.vectors import *  # noqa: F403 - the layouts, re-exported
 from autopilot.onboard_model import (
     AC_B,
     AC_CBAR,
@@ -110,93 +143,25 @@ from autopilot.onboard_model import (
     AC_XCG_REF,
     atmosphere,
     morelli_core,
+    steady_thrust,
     thrust_from_power,
 )
-
-# Mode numbers (= autopilot.protocol.CustomMode; repeated as ints for the kernel).
-MODE_ATTITUDE = 1
-MODE_PILOT = 2
-MODE_AUTOPILOT = 3
-MODE_MISSION = 4  # AUTOPILOT's longitudinal laws, roll reference from the guidance
-
-# Lateral sub-modes of AUTOPILOT.
-LAT_ROLL = 0
-LAT_HEADING = 1
-
-# Nav vector.
-N_ALPHA, N_BETA, N_V, N_PHI, N_THETA, N_PSI = 0, 1, 2, 3, 4, 5
-N_P, N_Q, N_R, N_ALT, N_HDOT = 6, 7, 8, 9, 10
-N_FX, N_FY, N_FZ = 11, 12, 13  # accelerometer, body [m/s^2]
-N_DE, N_DA, N_DR, N_THR, N_POWER = 14, 15, 16, 17, 18
-N_TIME = 19  # frame time stamp [s] (the plant's simulation time)
-N_N = 20
-
-# Target vector (set by autopilot.commands through the core).
-T_MODE, T_ALPHA, T_BETA, T_PHI, T_NZ, T_ALT, T_CLIMB, T_V, T_HDG, T_LAT = range(10)
-T_N = 10
-
-# Memory vector.
-M_ALPHA = 0  # prefilter (x, v) pairs: alpha 0-1, beta 2-3, phi 4-5, nz 6-7, alt 8-9, speed 10-11
-M_BETA = 2
-M_PHI = 4
-M_NZ = 6
-M_ALT = 8
-M_SPEED = 10
-M_CHI = 12  # 12..14 integrators [rad s]
-M_BIAS = 15  # 15..17 CX, CY, CZ biases [-]
-M_QLP = 18  # low-passed q [rad/s]
-M_DELP = 19  # low-passed elevator [rad]
-M_UDES = 20  # 20..22 last unclipped surface command [rad]
-M_SAT = 23  # 23..25 last saturation flags (elevator, aileron, rudder)
-M_VHEDGE = 26  # airspeed hedge for the next step [m/s^2]
-M_ALPHA_INV = 27  # last alpha from the n_z inversion [rad] (Newton start)
-M_XFER = 28  # 28..30 acceleration handed over at a mode switch, decaying [rad/s^2]
-M_APREV = 31  # 31..33 last x1d_ddot fed forward [rad/s^2]
-M_ENTRY = 34  # 1 after a mode entry until the next step has computed the hand-over
-M_D2 = 35  # 35..37 angular-acceleration (moment) bias estimate d2 (p, q, r) [rad/s^2]
-M_X2PREV = 38  # 38..40 body rates of the frame that last updated d2 [rad/s]
-M_A2PREV = 41  # 41..43 on-board model x2_dot at that frame (measured surfaces) [rad/s^2]
-M_TPREV = 44  # time stamp of that frame [s]
-M_LAW = 45  # inner law that computed the last step (P_CTRL_LAW; a change is a hand-over)
-M_XI = 46  # 46..48 PI-LQR integrators [rad s] (autopilot.control.lqr)
-M_N = 49
-
-# Output vector.
-O_DE, O_DA, O_DR, O_THR = 0, 1, 2, 3
-O_ALPHA_REF, O_BETA_REF, O_PHI_REF, O_NZ_REF = 4, 5, 6, 7
-O_ALT_REF, O_V_REF, O_HDOT_REF, O_HDG_REF = 8, 9, 10, 11
-O_V1, O_V2, O_V1DOT, O_V2DOT, O_V1DOT_MODEL, O_V2DOT_MODEL = 12, 13, 14, 15, 16, 17
-O_Z1 = 18  # 18..20
-O_Z2 = 21  # 21..23
-O_HEDGE = 24  # 24..26
-O_CHI = 27  # 27..29
-O_BIAS = 30  # 30..32
-O_UDES = 33  # 33..35
-O_ALPHA_CMD = 36  # alpha command entering the prefilter [rad]
-O_ZV = 37
-O_ZH = 38
-O_GAMMA_D = 39
-O_CT = 40
-O_THRUST = 41
-O_X2D = 42  # 42..44
-O_D2 = 45  # 45..47 moment bias estimate d2 [rad/s^2] (before the gain)
-O_N = 48
 
 HEDGE_MAX_FACTOR = 3.0
 """The hedge on each x1 reference is bounded by this multiple of its acceleration limit."""
 COS_THETA_GUARD = math.cos(80.0 * math.pi / 180.0)
 """Beyond |theta| = 80 deg the roll reference is slaved to the aircraft."""
 
+SPEED_RISING_MARGIN_MPS2 = 0.01
+"""The airspeed reference counts as still rising from a large increase while its rate exceeds
+``speed_rate_max`` by more than this [m/s^2] (a reference on its ordinary rate limit lands
+on it to rounding)."""
+
 MOMENT_BIAS_MAX_GAP_PERIODS = 10.0
 """Frames further apart than this many control periods do not update d2 (the difference
 quotient would not be the acceleration at the present state); the estimate is re-anchored."""
 MOMENT_BIAS_MIN_DT_S = 1e-7
 """Frames closer than this [s] (the same frame seen twice) do not update d2."""
-
-# Inner laws (P_CTRL_LAW; = autopilot.control.params.CTRL_LAW_*).
-LAW_BACKSTEPPING = 0
-LAW_LQR = 1
-LAW_NDI = 2
 
 # Which surface serves which x1 axis (alpha: elevator, beta: rudder, phi: aileron).
 _AXIS_SURFACE = (0, 2, 1)
@@ -322,6 +287,7 @@ def enter_mode(P, c, ac, eng, mem_in, nav):
     mem[M_ALT + 1] = nav[N_HDOT]  # beyond the rate limit it decays at the acc. limit
     mem[M_ALPHA_INV] = nav[N_ALPHA]
     mem[M_ENTRY] = 1.0
+    mem[M_VV] = 0.0  # a mode starts on the Euler roll axis; the next step may switch
     return mem
 
 
@@ -350,22 +316,61 @@ def reset_memory(P, c, ac, eng, nav):
 
 
 @njit(cache=True)
+def _speed_rate_limit(P, c, ac, eng, mem, nav, tgt, v, rho, mach, u0, bias):
+    """Rate limit [m/s^2] of the airspeed reference: ``speed_rate_max``, except in a speed
+    increase larger than ``speed_boost_min_mps`` (or while the reference is still rising
+    faster than ``speed_rate_max`` from one), where it is ``speed_thrust_share`` of the
+    acceleration the engine gives at full throttle: Eq. (26)'s ``f`` at the present thrust
+    plus ``cos a cos b (T_max - T) / m``, ``T_max`` from the on-board map (military and
+    afterburner) at the present Mach number and altitude. Decelerations are unchanged."""
+    rate = P[P_SPEED_OMEGA + 2]
+    share = P[P_SPEED_THRUST_SHARE]
+    rising = mem[M_SPEED + 1] > rate + SPEED_RISING_MARGIN_MPS2
+    if share <= 0.0 or not (tgt[T_V] - mem[M_SPEED] > P[P_SPEED_BOOST_MIN_MPS] or rising):
+        return rate
+    alt = nav[N_ALT]
+    f, thrust = speed_dynamics(c, ac, eng, nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA],
+                               nav[N_P], nav[N_Q], nav[N_R], v, rho, mach, alt, nav[N_POWER],
+                               u0, bias)
+    t_full = steady_thrust(eng, P[P_THROTTLE_MAX], mach, alt)
+    a_full = f + math.cos(nav[N_ALPHA]) * math.cos(nav[N_BETA]) * (t_full - thrust) / ac[AC_MASS]
+    return max(rate, share * a_full)
+
+
+@njit(cache=True)
 def _speed_and_throttle(P, c, ac, eng, mem, nav, tgt, dt, nsub, rho, mach, u0, bias):
     """Step 2: airspeed prefilter (hedged against throttle saturation) and the throttle law
     (Eq. 30), in every mode; updates ``mem``. Returns ``(thr, v_d, z_v, thrust, c_t)``."""
     o = P_SPEED_OMEGA
+    v = max(nav[N_V], 1.0)
+    rate_max = _speed_rate_limit(P, c, ac, eng, mem, nav, tgt, v, rho, mach, u0, bias)
     v_d, v_d_dot, _, xn, vn = prefilter_step(
         mem[M_SPEED], mem[M_SPEED + 1], tgt[T_V], P[P_HEDGE_SPEED] * mem[M_VHEDGE], dt, nsub,
-        P[o], P[o + 1], P[P_AIRSPEED_MIN_MPS], P[P_AIRSPEED_MAX_MPS], P[o + 2], P[o + 3])
+        P[o], P[o + 1], P[P_AIRSPEED_MIN_MPS], P[P_AIRSPEED_MAX_MPS], rate_max, P[o + 3])
     mem[M_SPEED] = xn
     mem[M_SPEED + 1] = vn
-    v = max(nav[N_V], 1.0)
     thr, vhedge, z_v, _, thrust, c_t = velocity_law(
         c, ac, eng, nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA], nav[N_P], nav[N_Q],
         nav[N_R], v, rho, mach, nav[N_ALT], nav[N_POWER], u0, bias, v_d, v_d_dot, P[P_K_V],
         P[P_THROTTLE_MIN], P[P_THROTTLE_MAX])
     mem[M_VHEDGE] = vhedge
     return thr, v_d, z_v, thrust, c_t
+
+
+@njit(cache=True)
+def _alpha_within_load_limits(P, c, ac, mem, nav, alpha_cmd, rho, bias):
+    """Envelope protection of ATTITUDE's alpha target: limited to the alphas at which the
+    on-board C_Z inversion (Eq. 18, the same low-passed q and elevator) gives ``nz_max_g``
+    and ``nz_min_g``, so an alpha target never asks for more load than PILOT may (at high
+    speed 25 deg of alpha would be far beyond 9 g). The inversions start from the alpha
+    limits (the PILOT Newton start in ``mem`` is left alone). Inside the band the target
+    passes unchanged (the paper's ATTITUDE law)."""
+    v = max(nav[N_V], 1.0)
+    a_hi = nz_to_alpha(c, ac, P[P_NZ_MAX_G], nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
+                       bias[2], P[P_ALPHA_MAX_RAD], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
+    a_lo = nz_to_alpha(c, ac, P[P_NZ_MIN_G], nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
+                       bias[2], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
+    return min(max(alpha_cmd, a_lo), a_hi)
 
 
 @njit(cache=True)
@@ -378,7 +383,7 @@ def _longitudinal_command(P, c, ac, mem, nav, tgt, dt, nsub, rho, bias, out):
     v = max(nav[N_V], 1.0)
     nz_d = 1.0  # ATTITUDE has no load-factor loop
     if mode == MODE_ATTITUDE:
-        return tgt[T_ALPHA], nz_d
+        return _alpha_within_load_limits(P, c, ac, mem, nav, tgt[T_ALPHA], rho, bias), nz_d
     if mode == MODE_PILOT:
         o = P_NZ_OMEGA
         nz_d, _, _, xn, vn = prefilter_step(
@@ -444,16 +449,20 @@ def _hedge(P, mem, u0, g1, g2):
 
 
 @njit(cache=True)
-def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2):
+def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2, vv, switched):
     """Step 4b: the alpha/beta/phi prefilters, each hedged (bounded at HEDGE_MAX_FACTOR times
-    its acceleration limit, ``hedge`` clipped in place); after a mode entry the last
-    fed-forward reference acceleration is handed over as a decaying offset; beyond |theta| =
-    80 deg the roll reference follows the aircraft (Assumption 3). Updates ``mem``; returns
-    ``(x1d, x1d_dot, x1d_ddot)``."""
+    its acceleration limit, ``hedge`` clipped in place); after a mode entry (or a switch of
+    the roll axis, ``switched``) the last fed-forward reference acceleration is handed over as
+    a decaying offset; with the Euler roll axis, beyond |theta| = 80 deg the roll reference
+    follows the aircraft (Assumption 3); with the velocity-vector roll axis (``vv``) the third
+    reference is sigma's, unbounded, at its own rate and acceleration limits. Updates ``mem``;
+    returns ``(x1d, x1d_dot, x1d_ddot)``."""
     phi, theta = nav[N_PHI], nav[N_THETA]
-    near_vertical = math.cos(theta) < COS_THETA_GUARD
-    lo = (P[P_ALPHA_MIN_RAD], -P[P_BETA_MAX_RAD], -P[P_ROLL_MAX_RAD])
-    hi = (P[P_ALPHA_MAX_RAD], P[P_BETA_MAX_RAD], P[P_ROLL_MAX_RAD])
+    near_vertical = math.cos(theta) < COS_THETA_GUARD and not vv
+    lo2 = -VV_SIGMA_LIMIT_RAD if vv else -P[P_ROLL_MAX_RAD]
+    hi2 = VV_SIGMA_LIMIT_RAD if vv else P[P_ROLL_MAX_RAD]
+    lo = (P[P_ALPHA_MIN_RAD], -P[P_BETA_MAX_RAD], lo2)
+    hi = (P[P_ALPHA_MAX_RAD], P[P_BETA_MAX_RAD], hi2)
     pf = (P_ALPHA_OMEGA, P_BETA_OMEGA, P_PHI_OMEGA)
     slot = (M_ALPHA, M_BETA, M_PHI)
     x1d = np.empty(3)
@@ -463,9 +472,14 @@ def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2):
     decay = math.exp(-dt / max(P[P_MODE_TRANSFER_TAU_S], 1e-6))
     for i in range(3):
         o = pf[i]
+        rate = P[o + 2]
+        acc = P[o + 3]
+        if i == 2 and vv:
+            rate = P[P_ROLL_VV_RATE_MAX_RAD_S]
+            acc = P[P_ROLL_VV_ACC_MAX_RAD_S2]
         # pseudo-control hedging, bounded: beyond a few times the reference's own acceleration
         # limit the deficit is saturation, which the hedge cannot usefully absorb
-        hmax = HEDGE_MAX_FACTOR * P[o + 3]
+        hmax = HEDGE_MAX_FACTOR * acc
         hedge[i] = min(max(hedge[i], -hmax), hmax)
         if i == 2 and near_vertical:
             # near the vertical the roll angle is ill-defined (Assumption 3, Eq. 7): the roll
@@ -480,13 +494,13 @@ def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2):
             mem[M_APREV + 2] = 0.0
             mem[M_XFER + 2] = 0.0
             continue
-        if entry:
+        if entry or (i == 2 and switched):
             a_new = prefilter_accel(mem[slot[i]], mem[slot[i] + 1], cmd[i], P[o], P[o + 1],
-                                    lo[i], hi[i], P[o + 2], P[o + 3])
+                                    lo[i], hi[i], rate, acc)
             mem[M_XFER + i] = mem[M_APREV + i] - a_new
         xd, vd, ad, xn, vn = prefilter_step(mem[slot[i]], mem[slot[i] + 1], cmd[i], hedge[i],
-                                            dt, nsub, P[o], P[o + 1], lo[i], hi[i], P[o + 2],
-                                            P[o + 3], mem[M_XFER + i])
+                                            dt, nsub, P[o], P[o + 1], lo[i], hi[i], rate,
+                                            acc, mem[M_XFER + i])
         x1d[i] = xd
         x1d_dot[i] = vd
         x1d_ddot[i] = ad
@@ -496,6 +510,55 @@ def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2):
         mem[M_XFER + i] *= decay
     mem[M_ENTRY] = 0.0
     return x1d, x1d_dot, x1d_ddot
+
+
+@njit(cache=True)
+def _inversion_tau_s(P, nav, rho):
+    """:func:`autopilot.control.envelope.inversion_tau_s` at the present dynamic pressure."""
+    v = max(nav[N_V], 1.0)
+    return inversion_tau_s(P[P_INVERSION_TAU_S], P[P_INVERSION_QBAR_REF_PA], 0.5 * rho * v * v)
+
+
+@njit(cache=True)
+def _alpha_for_gate(P, c, ac, mem, nav, tgt, rho, bias, alpha_cmd):
+    """The alpha command, and in PILOT the alpha the load-factor TARGET needs (Eq. 18 at the
+    present state), so a roll into a hard pull starts on the velocity-vector axis before the
+    load-factor reference has ramped up [rad]."""
+    if int(tgt[T_MODE]) != MODE_PILOT:
+        return alpha_cmd
+    v = max(nav[N_V], 1.0)
+    a_t = nz_to_alpha(c, ac, min(max(tgt[T_NZ], P[P_NZ_MIN_G]), P[P_NZ_MAX_G]), nav[N_BETA],
+                      mem[M_QLP], mem[M_DELP], v, rho, bias[2], P[P_ALPHA_MAX_RAD],
+                      P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
+    return max(alpha_cmd, a_t)
+
+
+@njit(cache=True)
+def _roll_axis(P, mem, nav, tgt, alpha_gate):
+    """Step 3a: the roll axis (:func:`autopilot.control.envelope.velocity_vector_axis`);
+    sigma restarts at 0 when it comes on. Returns ``(vv, switched)``; updates ``mem``."""
+    mode = int(tgt[T_MODE])
+    was = mem[M_VV] > 0.5
+    vv = velocity_vector_axis(was, mode == MODE_PILOT or mode == MODE_ATTITUDE,
+                              max(nav[N_ALPHA], alpha_gate), nav[N_THETA], nav[N_PHI],
+                              P[P_ROLL_VV_ALPHA_RAD], P[P_ROLL_VV_THETA_RAD])
+    mem[M_VV] = 1.0 if vv else 0.0
+    if vv and not was:
+        mem[M_SIGMA] = 0.0
+    return vv, vv != was
+
+
+@njit(cache=True)
+def _switch_roll_axis(P, mem, nav, vv, f1, g1, x2):
+    """Bumpless re-initialisation of the roll prefilter at a switch of the roll axis: at the
+    state (sigma = 0 or the Euler roll) with the rate that makes z2 = 0, as on a mode entry."""
+    chi_term = P[P_KI_ALPHA + 2] * mem[M_CHI + 2]
+    rate = f1[2] + g1[2, 0] * x2[0] + g1[2, 1] * x2[1] + g1[2, 2] * x2[2]
+    if vv:
+        mem[M_PHI] = mem[M_SIGMA]
+    else:
+        mem[M_PHI] = nav[N_PHI]
+    mem[M_PHI + 1] = rate + chi_term
 
 
 @njit(cache=True)
@@ -609,7 +672,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     x2 = np.array((p, q, r))
 
     # 1. estimates
-    update_estimates(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU_S], P[P_INVERSION_TAU_S],
+    update_estimates(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU_S], _inversion_tau_s(P, nav, rho),
                      P[P_MOMENT_BIAS_TAU_S], MOMENT_BIAS_MAX_GAP_PERIODS / P[P_CONTROL_RATE_HZ])
     bias = P[P_BIAS_GAIN] * mem[M_BIAS:M_BIAS + 3]
     d2 = P[P_MOMENT_BIAS_GAIN] * mem[M_D2:M_D2 + 3]
@@ -620,17 +683,35 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     alpha_cmd, nz_d = _longitudinal_command(P, c, ac, mem, nav, tgt, dt, nsub, rho, bias, out)
     beta_cmd, phi_cmd = _lateral_commands(P, ac, nav, tgt, nz_d, out)
     out[O_ALPHA_CMD] = alpha_cmd
+    law_id = _selected_law(P)
+    if law_id == LAW_BACKSTEPPING:
+        vv, switched = _roll_axis(P, mem, nav, tgt, _alpha_for_gate(P, c, ac, mem, nav, tgt,
+                                                                   rho, bias, alpha_cmd))
+    else:  # the baselines fly the paper's Euler roll axis
+        vv, switched = False, mem[M_VV] > 0.5
+        mem[M_VV] = 0.0
+    gb = gravity_direction(phi, theta)
+    if vv:
+        phi_cmd = sigma_command(mem[M_SIGMA], mem[M_SIGMA_CMD], alpha, beta, gb, phi_cmd,
+                                switched, dt)
+        mem[M_SIGMA_CMD] = phi_cmd
+        x1[2] = mem[M_SIGMA]
     # 4. hedge and the x1 prefilters
-    f1, g1 = design_x1(c, ac, alpha, beta, phi, theta, v, rho, thrust, u0, bias)
+    if vv:
+        f1, g1 = design_x1_vv(c, ac, alpha, beta, gb, v, rho, thrust, u0, bias)
+    else:
+        f1, g1 = design_x1(c, ac, alpha, beta, phi, theta, v, rho, thrust, u0, bias)
+    if switched:
+        _switch_roll_axis(P, mem, nav, vv, f1, g1, x2)
     _, g2 = design_x2(c, ac, alpha, beta, p, q, r, v, rho, u0)
     hedge = _hedge(P, mem, u0, g1, g2)
     x1d, x1d_dot, x1d_ddot = _x1_references(P, mem, nav, dt, nsub,
-                                            (alpha_cmd, beta_cmd, phi_cmd), hedge, f1, g1, x2)
+                                            (alpha_cmd, beta_cmd, phi_cmd), hedge, f1, g1, x2,
+                                            vv, switched)
     # 5. integrator gates, then the inner law (backstepping unless CTRL_LAW selects a baseline)
     ki = np.array((P[P_KI_ALPHA], P[P_KI_ALPHA + 1], P[P_KI_ALPHA + 2]))
     chi = mem[M_CHI:M_CHI + 3].copy()
     gate = _integrator_gates(P, mem, x1, x1d)
-    law_id = _selected_law(P)
     if law_id != LAW_BACKSTEPPING or mem[M_LAW] != LAW_BACKSTEPPING:
         u, z1, z2, x2d, chi_out, v1, v2 = _baseline_law(
             P, c, ac, mem, nav, dt, law_id, x1, x2, chi, gate, x1d, x1d_dot, x1d_ddot, ki, v,
@@ -638,10 +719,18 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
         u_cmd = _clip_surfaces(ac, mem, u)
         v1_dot = v2_dot = v1m = v2m = math.nan  # no Lyapunov function is designed
     else:
-        (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
-         v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot, x1d_ddot,
-                                    P[P_K1], P[P_K2], ki, v, rho, thrust, u0, bias, d2,
-                                    P[P_X2D_DOT_STEP_S])
+        if vv:
+            (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
+             v2_dot) = backstepping_law_vv(c, ac, x1, x2, gb, chi, gate, x1d, x1d_dot,
+                                           x1d_ddot, P[P_K1], P[P_K2], ki, v, rho, thrust, u0,
+                                           bias, d2, P[P_X2D_DOT_STEP_S])
+            # sigma integrates the stability-axis roll rate (forward, over this period)
+            mem[M_SIGMA] += dt * (p * math.cos(alpha) + r * math.sin(alpha))
+        else:
+            (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
+             v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot,
+                                        x1d_ddot, P[P_K1], P[P_K2], ki, v, rho, thrust, u0,
+                                        bias, d2, P[P_X2D_DOT_STEP_S])
         u_cmd = _clip_surfaces(ac, mem, u)
         # 6. integrators
         chi_dot = _integrate(P, mem, dt, chi, gate, z1)
@@ -659,7 +748,8 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     out[O_THR] = thr
     out[O_ALPHA_REF] = x1d[0]
     out[O_BETA_REF] = x1d[1]
-    out[O_PHI_REF] = x1d[2]
+    # with the velocity-vector roll axis: the roll plus sigma's reference error
+    out[O_PHI_REF] = wrap_pi(phi + x1d[2] - x1[2]) if vv else x1d[2]
     out[O_V_REF] = v_d
     out[O_V1] = v1
     out[O_V2] = v2
