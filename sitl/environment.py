@@ -9,8 +9,9 @@ in a scenario file as they are in ``f16-sitl serve --environment FILE.yaml``:
     sensors their own streams), ``wind: {speed_mps, from_deg, vertical_mps, shear}``,
     ``turbulence: {level | sigma_mps, length_m, model}``, ``gusts: [{axis, amplitude_mps,
     length_m, start_s}]``, ``sensors: none | realistic | {gyro: {noise, bias, bias_walk},
-    ...}``, ``delay_s`` (a whole number of control periods), ``actuator_faults: [{surface,
-    kind, start_s, ...}]``.
+    ..., gps: {rate_hz, latency_s}}`` (``realistic``: 5 Hz fixes 0.11 s old, position and
+    ground velocity held between them), ``delay_s`` (a whole number of control periods),
+    ``actuator_faults: [{surface, kind, start_s, ...}]``.
 ``uncertainty:``
     plant-only factors ``CX CY CZ Cl Cm Cn`` (on the coefficient totals), ``elevator
     aileron rudder`` (surface effectiveness: the deflection the tables see), ``thrust``,
@@ -38,14 +39,16 @@ from sitl import plant as pl
 from sitl.eom import dcm_nb
 from sitl.sensors import (
     REALISTIC_SENSORS,
+    GpsTiming,
     SensorChannel,
     SensorError,
     SensorErrors,
     datagram_from_values,
     frame_values,
+    whole_periods,
 )
 from sitl.sky.sky import GustConfig, Sky, SkyConfig, TurbulenceConfig
-from sitl.sky.wind import SteadyWind, wind_ned
+from sitl.sky.wind import SteadyWind
 from sitl.units import DEG_TO_RAD
 
 __all__ = ["ActuatorFault", "Disturbances", "Environment", "EnvironmentConfigError",
@@ -116,8 +119,18 @@ class SensorErrorSpec(BaseModel):
     """Bias random walk [unit/sqrt(s)]."""
 
 
+class GpsSpec(BaseModel):
+    model_config = _STRICT
+    rate_hz: float = Field(default=0.0, ge=0.0, le=100.0)
+    """Fix rate of the satellite-navigation position and ground velocity [Hz]; 0: every
+    sample. Its period is a whole number of control periods."""
+    latency_s: float = Field(default=0.0, ge=0.0, le=2.0)
+    """Age of a fix when it is published [s], a whole number of control periods."""
+
+
 class SensorsSpec(BaseModel):
-    """Errors per sensor (SI: rad/s, m/s^2, Pa, Pa, K, rad, rad, m, m/s, rad)."""
+    """Errors per sensor (SI: rad/s, m/s^2, Pa, Pa, K, rad, rad, m, m/s, rad) and the GPS
+    timing of position and ground velocity (``gps: {rate_hz, latency_s}``)."""
 
     model_config = _STRICT
     gyro: SensorErrorSpec = SensorErrorSpec()
@@ -130,10 +143,12 @@ class SensorsSpec(BaseModel):
     position: SensorErrorSpec = SensorErrorSpec()
     velocity: SensorErrorSpec = SensorErrorSpec()
     attitude: SensorErrorSpec = SensorErrorSpec()
+    gps: GpsSpec = GpsSpec()
 
     def errors(self) -> SensorErrors:
-        return SensorErrors(**{name: SensorError(**getattr(self, name).model_dump())
-                               for name in type(self).model_fields})
+        return SensorErrors(gps=GpsTiming(**self.gps.model_dump()),
+                            **{name: SensorError(**getattr(self, name).model_dump())
+                               for name in type(self).model_fields if name != "gps"})
 
 
 SURFACES = ("elevator", "aileron", "rudder")
@@ -324,6 +339,14 @@ class PlantEnvironment:
             raise EnvironmentConfigError(f"disturbances.delay_s: {d.delay_s} s is not a whole "
                                    f"number of {control_period_s} s control periods")
         errors = d.sensor_errors()
+        g = errors.gps
+        try:
+            if g.rate_hz > 0.0:
+                whole_periods(1.0 / g.rate_hz, control_period_s, "disturbances.sensors.gps."
+                              f"rate_hz: the fix period of {g.rate_hz:g} Hz")
+            whole_periods(g.latency_s, control_period_s, "disturbances.sensors.gps.latency_s")
+        except ValueError as e:
+            raise EnvironmentConfigError(str(e)) from None
         self.sensors: SensorChannel | None = None
         if not errors.none or round(periods) > 0:
             self.sensors = SensorChannel(errors, round(periods), control_period_s,
@@ -332,6 +355,7 @@ class PlantEnvironment:
         self._next_fault = 0
         self._override: dict[int, float] = {}  # control index -> forced command [rad]
         self._wind = np.zeros(6)  # wind NED and gust rates held over the current step
+        self._first_air_taken = False  # initial_state drew the first step's air
 
     @property
     def active(self) -> bool:
@@ -344,16 +368,22 @@ class PlantEnvironment:
         return self._wind[:3].copy()
 
     def initial_state(self, x_trim: np.ndarray) -> np.ndarray:
-        """A still-air trim state flown in the steady wind: the same air-relative velocity
-        (so the same alpha, beta, airspeed and forces), inertial velocity + C_bn w_n."""
+        """A still-air trim state flown in the air of the first step (steady wind, and the
+        turbulence's first sample, drawn from its stationary distribution): the same
+        air-relative velocity (so the same alpha, beta, airspeed and forces), inertial
+        velocity + C_bn w_n. The aircraft has been flying in that air, not hit by it at t = 0
+        (a step in beta and alpha of the gust's own size otherwise); the first step of
+        :meth:`advance` holds this air instead of drawing again."""
         x = np.array(x_trim, dtype=float)
         if self.sky is None:
             return x
-        wind = wind_ned(self.sky.config.wind, -x[2])
         q = x[6:10] / np.linalg.norm(x[6:10])
         c_nb = np.array(dcm_nb(q[0], q[1], q[2], q[3])).reshape(3, 3)
-        x[3:6] = x[3:6] + c_nb.T @ wind
-        self._wind[:3] = wind
+        if self._steps == 0 and not self._first_air_taken:
+            wind, rates = self.sky.step(-x[2], float(np.linalg.norm(x[3:6])), q)
+            self._wind[:3], self._wind[3:] = wind, rates
+            self._first_air_taken = True
+        x[3:6] = x[3:6] + c_nb.T @ self._wind[:3]
         return x
 
     def inputs(self, u: np.ndarray) -> np.ndarray:
@@ -370,7 +400,9 @@ class PlantEnvironment:
         advanced (and held) per step."""
         for _ in range(n_steps):
             self._apply_faults(self._steps * self._dt)
-            if self.sky is not None:
+            if self._first_air_taken:
+                self._first_air_taken = False  # the first step flies initial_state's air
+            elif self.sky is not None:
                 q = x[6:10]
                 y = pl.plant_outputs(x, self.inputs(u), self.params)
                 wind, rates = self.sky.step(-x[2], y[pl.Y_VT], q)

@@ -26,6 +26,7 @@ import numpy as np
 
 from autopilot import protocol
 from autopilot.protocol import wire as fp
+from sitl.eom import dcm_nb
 from sitl.link import ODOMETRY_TAIL, PlantFrame
 from sitl.plant import (
     Y_AERO_OOR,
@@ -47,7 +48,7 @@ from sitl.units import RAD_TO_DEG
 # frame_values() layout.
 (V_N, V_E, V_D, V_U, V_V, V_W, V_Q0, V_Q1, V_Q2, V_Q3, V_P, V_Q, V_R, V_AX, V_AY, V_AZ,
  V_ALPHA, V_BETA, V_PS, V_QBAR, V_TEMP, V_EL, V_AIL, V_RUD, V_LEF, V_THROTTLE, V_POWER,
- V_THRUST, V_MACH, V_OOR, N_VALUES) = range(31)  # fmt: skip
+ V_THRUST, V_MACH, V_OOR, V_PALT, N_VALUES) = range(32)  # fmt: skip
 
 _FLT_MAX = float(np.finfo(np.float32).max)
 
@@ -69,6 +70,7 @@ def frame_values(x, u, params):
     v[V_THROTTLE] = min(max(u[0], 0.0), 1.0)
     v[V_POWER], v[V_THRUST], v[V_MACH] = x[13], y[Y_THRUST], y[Y_MACH]
     v[V_OOR] = 1.0 if y[Y_AERO_OOR] > 0.0 else 0.0
+    v[V_PALT] = -x[2]  # pressure altitude: the barometer's, never the satellite fix's
     return v
 
 
@@ -93,6 +95,30 @@ class SensorError:
     @property
     def none(self) -> bool:
         return self.noise == 0.0 and self.bias == 0.0 and self.bias_walk == 0.0
+
+
+@dataclass(frozen=True)
+class GpsTiming:
+    """When the satellite-navigation values (ODOMETRY position and ground velocity) are
+    measured and when they arrive: a fix every ``1 / rate_hz`` seconds, published
+    ``latency_s`` later and held until the next one arrives (sample-and-hold). Both whole
+    numbers of control periods (``PlantEnvironment`` checks). Default: every sample, at once."""
+
+    rate_hz: float = 0.0
+    """Fix rate [Hz]; 0: a fix every published sample."""
+    latency_s: float = 0.0
+    """Age of a fix when it is published [s]."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and 0.0 <= self.rate_hz <= 100.0):
+            raise ValueError(f"gps rate_hz must be in [0, 100] (0: every sample), got "
+                             f"{self.rate_hz}")
+        if not (math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= 2.0):
+            raise ValueError(f"gps latency_s must be in [0, 2], got {self.latency_s}")
+
+    @property
+    def none(self) -> bool:
+        return self.rate_hz == 0.0 and self.latency_s == 0.0
 
 
 SENSOR_VALUES: dict[str, tuple[int, ...]] = {
@@ -124,6 +150,8 @@ class SensorErrors:
     position: SensorError = field(default_factory=SensorError)
     velocity: SensorError = field(default_factory=SensorError)
     attitude: SensorError = field(default_factory=SensorError)
+    gps: GpsTiming = field(default_factory=GpsTiming)
+    """Rate and latency of the satellite-navigation position and ground velocity."""
 
     @property
     def none(self) -> bool:
@@ -156,14 +184,34 @@ REALISTIC_SENSORS = SensorErrors(
     position=SensorError(noise=1.5, bias=0.5),
     velocity=SensorError(noise=0.05, bias=0.02),
     attitude=SensorError(noise=0.05 * _DEG, bias=0.1 * _DEG),
+    # GNSS receiver timing: 5 Hz fixes (ArduPilot's GPS_RATE_MS default, 200 ms; u-blox M8
+    # receivers give 5-10 Hz), 110 ms old when they arrive (PX4's EKF2_GPS_DELAY default):
+    # position and ground velocity are held between fixes (the noise above is then per fix).
+    gps=GpsTiming(rate_hz=5.0, latency_s=0.11),
 )
 """The ``realistic`` preset. Noise is per 100 Hz sample; see the comments for the sources."""
 
 
+def whole_periods(value_s: float, period_s: float, what: str) -> int:
+    """``value_s`` as a whole number of ``period_s`` periods; ``ValueError`` naming ``what``
+    when it is not one."""
+    n = value_s / period_s
+    if abs(n - round(n)) > 1e-9:
+        raise ValueError(f"{what}: {value_s:g} s is not a whole number of {period_s:g} s "
+                         f"control periods")
+    return round(n)
+
+
+def _c_nb(v: np.ndarray) -> np.ndarray:
+    """Body -> NED rotation of the (published) quaternion in ``v``."""
+    return np.array(dcm_nb(v[V_Q0], v[V_Q1], v[V_Q2], v[V_Q3])).reshape(3, 3)
+
+
 class SensorChannel:
-    """What the autopilot receives: ``frame_values`` with ``errors`` drawn from ``rng`` and
-    delayed by ``delay_periods`` samples (the whole frame; the time stamp stays the sample's
-    own, as a late sensor stamped on arrival). One call of :meth:`apply` per published sample
+    """What the autopilot receives: ``frame_values`` with ``errors`` drawn from ``rng``, the
+    satellite-navigation values held at the GPS rate and latency (``errors.gps``), and the
+    whole frame delayed by ``delay_periods`` samples (the time stamp stays the sample's own,
+    as a late sensor stamped on arrival). One call of :meth:`apply` per published sample
     (``period_s`` apart) keeps the draws a function of the step count only."""
 
     def __init__(self, errors: SensorErrors, delay_periods: int, period_s: float,
@@ -177,6 +225,12 @@ class SensorChannel:
         self._walk: dict[str, np.ndarray] = {}
         self._fifo: list[np.ndarray] = []
         self._attitude_walk = np.zeros(3)
+        g = errors.gps
+        self._fix_every = (1 if g.rate_hz == 0.0
+                           else whole_periods(1.0 / g.rate_hz, period_s, "gps rate_hz period"))
+        self._fix_latency = whole_periods(g.latency_s, period_s, "gps latency_s")
+        self._sample = 0  # samples published so far
+        self._fixes: list[tuple[int, np.ndarray, np.ndarray]] = []  # (sample, pos, v NED)
 
     def apply(self, v: np.ndarray) -> np.ndarray:
         """The values of one sample as the autopilot sees them (a new array)."""
@@ -188,12 +242,31 @@ class SensorChannel:
                     out[list(idx)] += self._error(name, e, len(idx))
             if not self.errors.attitude.none:
                 self._rotate_attitude(out, self._error("attitude", self.errors.attitude, 3))
+        if not self.errors.gps.none:
+            self._hold_gps(out)
+        self._sample += 1
         if self.delay_periods == 0:
             return out
         self._fifo.append(out)
         if len(self._fifo) > self.delay_periods + 1:
             del self._fifo[0]
         return self._fifo[0]  # the sample delay_periods ago (the oldest one at the start)
+
+    def _hold_gps(self, out: np.ndarray) -> None:
+        """Position and ground velocity of the newest fix that has arrived (in place): a fix
+        is taken every ``_fix_every`` samples (position, and the velocity turned to NED with
+        that sample's attitude) and arrives ``_fix_latency`` samples later; until the first
+        one arrives the first is used (the receiver had it before the run). The held NED
+        velocity is published in the body axes of the present attitude, as ODOMETRY defines
+        it, so the receiver's climb rate and track are what the autopilot decodes."""
+        n = self._sample
+        if n % self._fix_every == 0:
+            self._fixes.append((n, out[V_N:V_D + 1].copy(), _c_nb(out) @ out[V_U:V_W + 1]))
+        while len(self._fixes) > 1 and self._fixes[1][0] + self._fix_latency <= n:
+            del self._fixes[0]
+        _, pos, vel_ned = self._fixes[0]
+        out[V_N:V_D + 1] = pos
+        out[V_U:V_W + 1] = _c_nb(out).T @ vel_ned
 
     def _error(self, name: str, e: SensorError, n: int) -> np.ndarray:
         walk = self._walk.setdefault(name, np.zeros(n))
@@ -246,7 +319,7 @@ def plant_frame(time_usec: int, x: np.ndarray, u: np.ndarray, params: np.ndarray
         static_pressure_pa=float(v[V_PS]),
         diff_pressure_pa=float(v[V_QBAR]),
         temperature_K=float(v[V_TEMP]),
-        pressure_alt_m=float(-v[V_D]),
+        pressure_alt_m=float(v[V_PALT]),
         elevator_rad=float(v[V_EL]),
         aileron_rad=float(v[V_AIL]),
         rudder_rad=float(v[V_RUD]),
@@ -330,7 +403,7 @@ def _write_datagram(time_usec, v, seq, sysid, compid, session_id, odometry_tail,
     # HIL_SENSOR <Q 13f I B
     _put_uint(pay, 0, time_usec, 8)
     sensor = (v[V_AX], v[V_AY], v[V_AZ], v[V_P], v[V_Q], v[V_R], 0.0, 0.0, 0.0,
-              v[V_PS] / pa_per_hpa, v[V_QBAR] / pa_per_hpa, -v[V_D], v[V_TEMP] - zero_c)
+              v[V_PS] / pa_per_hpa, v[V_QBAR] / pa_per_hpa, v[V_PALT], v[V_TEMP] - zero_c)
     for k in range(13):
         ok &= _put_f32(pay, 8 + 4 * k, sensor[k], f32, f32b)
     _put_uint(pay, 60, fields_updated, 4)

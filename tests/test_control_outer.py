@@ -94,17 +94,18 @@ def test_velocity_law_holds_trim_and_asks_for_more_thrust_when_slow():
     power = 0.5 * (lo + hi)
     thr, hedge, zv, f, thrust, ct = velocity_law(C, AC, ENG, alpha, 0.0, 0.0, alpha, 0.0, 0.0,
                                                  0.0, v, rho, mach, alt, power, u0, bias, v, 0.0,
-                                                 0.9, 0.0, 1.0)
+                                                 0.9, 0.0, 1.0, v, 0.0)
     assert abs(f) < 1e-6 and zv == 0.0 and hedge == pytest.approx(0.0, abs=1e-9)
     assert tgear(thr) == pytest.approx(power, abs=1e-6)  # lever whose steady power is this
     # 5 m/s slow: thrust increment m k_V z_V / cos(alpha) through the steady map (Eq. 30)
     thr2, *_ = velocity_law(C, AC, ENG, alpha, 0.0, 0.0, alpha, 0.0, 0.0, 0.0, v, rho, mach, alt,
-                            power, u0, bias, v + 5.0, 0.0, 0.9, 0.0, 1.0)
+                            power, u0, bias, v + 5.0, 0.0, 0.9, 0.0, 1.0, v, 0.0)
     dt = steady_thrust(ENG, thr2, mach, alt) - steady_thrust(ENG, thr, mach, alt)
     assert dt == pytest.approx(K.mass_kg * 0.9 * 5.0 / math.cos(alpha), rel=1e-6)
     # beyond the lever's range: clipped, and the shortfall is reported as a hedge
     thr3, hedge3, *_ = velocity_law(C, AC, ENG, alpha, 0.0, 0.0, alpha, 0.0, 0.0, 0.0, v, rho,
-                                    mach, alt, power, u0, bias, v + 200.0, 0.0, 0.9, 0.0, 1.0)
+                                    mach, alt, power, u0, bias, v + 200.0, 0.0, 0.9, 0.0, 1.0,
+                                    v, 0.0)
     assert thr3 == 1.0 and hedge3 > 0.0
     assert tgear_inverse(tgear(0.9)) == pytest.approx(0.9)
 

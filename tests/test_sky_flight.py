@@ -2,14 +2,15 @@
 the wire, reproducibility from the seed, and the targets.
 
 Targets (hi-fi plant, x_cg 0.35, 4500 m / 175 m/s, AUTOPILOT hold, moderate Dryden
-turbulence, three seeds, ``TARGET_DURATION_S``): altitude error RMS <= 3 m and max <= 10 m,
-no surface on its position limit (asserted). Two of the issue's targets are NOT met with the
-default gains and are not asserted; the README's table has the figures
-(``benchmarks/bench_sky_targets.py``): the mean airspeed error is 0.75-1.0 m/s (target 0.5:
-the autothrottle, k_V = 0.9 1/s, chases the gusts and sits at idle a quarter of the time,
-and the reference hedging lifts the mean; SPD_KV = 0.3 gives 0.06 m/s) and max |beta| is
-1.2-1.8 deg (target 1.5). With CZ x0.8, Cm x1.2, Cl x0.8, Cn x0.8 the paper's altitude
-experiment ends within 1 m (asserted).
+turbulence, three seeds, ``TARGET_DURATION_S``), all asserted: altitude error RMS <= 3 m and
+max <= 10 m, mean airspeed error <= 0.5 m/s, max |beta| <= 1.5 deg, no surface on its
+position limit. The hold sets ``TURBULENCE_PARAMS`` first (a scenario entry's ``params``,
+PARAM_SETs through the command handler): the autothrottle regulates the complementary-
+filtered airspeed with an integral term; with the defaults (Eq. 30 on the measured airspeed,
+the paper's runs byte-identical) it chases the gusts onto idle a quarter of the time and the
+mean error is 0.6-0.8 m/s. The 600 s figures are the benchmark's
+(``benchmarks/bench_sky_targets.py``, README). With CZ x0.8, Cm x1.2, Cl x0.8, Cn x0.8 the
+paper's altitude experiment ends within 1 m (asserted).
 """
 
 from __future__ import annotations
@@ -30,16 +31,27 @@ TARGET_DURATION_S = 120.0
 """Flight time of each target run [s]: 600 s costs ~30 s of CPU per run, 90 s for three,
 beyond the suite's budget; the 600 s figures are the benchmark's (README)."""
 SEEDS = (1, 2, 3)
+TURBULENCE_PARAMS = {"SPD_FILT_S": 5.0, "SPD_KI": 0.1}
+"""Autopilot parameters of the turbulent hold (as ``benchmarks/scenarios/sky-hold-moderate.yaml``
+sets them): airspeed complementary filter 5 s, speed-error integral gain 0.1 1/s^2."""
 
 ELEVATOR_LIMIT_DEG, AILERON_LIMIT_DEG, RUDDER_LIMIT_DEG = 25.0, 21.5, 30.0
 
 
 def hold_scenario(duration_s: float, disturbances: dict | None = None,
-                  uncertainty: dict | None = None, name: str = "sky-hold") -> dict:
-    """AUTOPILOT altitude/airspeed hold at the paper's trim, with the given sections."""
+                  uncertainty: dict | None = None, name: str = "sky-hold",
+                  params: dict | None = None, altitude_m: float | None = None) -> dict:
+    """AUTOPILOT altitude/airspeed hold at the paper's trim, with the given sections, the
+    autopilot ``params`` set first and an explicit altitude target (else the mode's entry
+    holds where the climb stops)."""
+    entry: dict = {"at_s": 0.0, "mode": "AUTOPILOT"}
+    if params is not None:
+        entry["params"] = params
+    if altitude_m is not None:
+        entry["altitude_m"] = altitude_m
     doc: dict = {"name": name, "aircraft": {"aero": "hifi", "xcg": 0.35},
                  "trim": {"altitude_m": 4500.0, "airspeed_mps": 175.0},
-                 "duration_s": duration_s, "commands": [{"at_s": 0.0, "mode": "AUTOPILOT"}]}
+                 "duration_s": duration_s, "commands": [entry]}
     if disturbances is not None:
         doc["disturbances"] = disturbances
     if uncertainty is not None:
@@ -147,7 +159,8 @@ def test_autopilot_reads_airspeed_from_the_air_data() -> None:
 @pytest.fixture(scope="module")
 def moderate_runs() -> list[dict[str, float]]:
     return [hold_figures(simulate(parse_scenario(hold_scenario(
-        TARGET_DURATION_S, {"seed": seed, "turbulence": {"level": "moderate"}}))).columns)
+        TARGET_DURATION_S, {"seed": seed, "turbulence": {"level": "moderate"}},
+        params=TURBULENCE_PARAMS, altitude_m=4500.0))).columns)
         for seed in SEEDS]
 
 
@@ -156,6 +169,8 @@ def test_targets_in_moderate_turbulence(moderate_runs, i: int) -> None:
     f = moderate_runs[i]
     assert f["altitude_rms_m"] <= 3.0, f
     assert f["altitude_max_m"] <= 10.0, f
+    assert abs(f["airspeed_mean_error_mps"]) <= 0.5, f
+    assert f["beta_max_deg"] <= 1.5, f
     assert f["elevator_max_deg"] < ELEVATOR_LIMIT_DEG - 1e-6, f
     assert f["aileron_max_deg"] < AILERON_LIMIT_DEG - 1e-6, f
     assert f["rudder_max_deg"] < RUDDER_LIMIT_DEG - 1e-6, f
@@ -242,3 +257,43 @@ def test_mission_reaches_its_waypoints_in_a_20_mps_crosswind() -> None:
     xt = [abs(e) for i, (cur, e) in enumerate(r["xtrack"]) if cur == 0 and 20.0 <= i / 100
           <= t_first - 5.0]
     assert xt and max(xt) < 30.0, max(xt)
+
+
+def test_scenario_params_are_validated_and_set_through_the_handler() -> None:
+    """An entry's ``params`` are checked against the autopilot's table (name, range, whole
+    numbers) before flying, then sent first, as PARAM_SETs through THE command handler."""
+    for bad, why in (({"SPD_NOPE": 1.0}, "params.SPD_NOPE: unknown"),
+                     ({"SPD_FILT_S": -1.0}, "params.SPD_FILT_S: -1 is outside"),
+                     ({"PF_SUBSTEPS": 2.5}, "params.PF_SUBSTEPS: must be a whole number"),
+                     ({}, "params: give at least one")):
+        with pytest.raises(ScenarioError, match=r"commands\[0\]") as e:
+            parse_scenario(hold_scenario(1.0, params=bad), "s.yaml")
+        assert why in str(e.value)
+    r = simulate(parse_scenario(hold_scenario(0.05, params=TURBULENCE_PARAMS)))
+    assert [(a.command, a.result) for a in r.applied] == [
+        ("SetParam(name='SPD_FILT_S', value=5.0)", "ACCEPTED"),
+        (f"SetParam(name='SPD_KI', value={float(np.float32(0.1))!r})", "ACCEPTED"),
+        ("SetMode(mode=3)", "ACCEPTED")]
+
+
+def test_complementary_airspeed_filter() -> None:
+    """The filter follows what the accelerometer sees at once and the air data only with its
+    time constant (a gust is not an acceleration of the aircraft); the along-path
+    acceleration of steady level flight is zero."""
+    from autopilot.control.outer import airspeed_filter_step, along_path_acceleration
+
+    dt, tau, g = 0.01, 5.0, 9.80665
+    theta = alpha = 0.04
+    assert abs(along_path_acceleration(alpha, 0.0, 0.0, theta, g * math.sin(theta), 0.0,
+                                       -g * math.cos(theta), g)) < 1e-12
+    # a true acceleration of 2 m/s^2, seen by both sensors: tracked exactly
+    v_hat = v_meas = 175.0
+    for _ in range(500):
+        v_meas += 2.0 * dt
+        v_hat = airspeed_filter_step(v_hat, v_meas - 2.0 * dt, 2.0, dt, tau)
+    assert v_hat == pytest.approx(v_meas, abs=1e-9)
+    # a 3 m/s head-wind gust step, no acceleration: after tau only 1 - 1/e of it
+    v_hat = 175.0
+    for _ in range(int(tau / dt)):
+        v_hat = airspeed_filter_step(v_hat, 178.0, 0.0, dt, tau)
+    assert v_hat - 175.0 == pytest.approx(3.0 * (1.0 - math.exp(-1.0)), rel=1e-9)

@@ -140,6 +140,28 @@ def test_trim_in_steady_wind_holds_airspeed_and_ground_speed_differs_by_the_wind
     assert xw[1] == pytest.approx(still[1] - 20.0 * 20.0, abs=1e-3)
 
 
+def test_turbulent_flight_starts_in_the_air_of_its_first_step(trimmed):
+    """The trim is flown in the first step's air (steady wind + the turbulence's stationary
+    first sample): alpha, beta and airspeed at t = 0 are the trim's, no gust step hits the
+    aircraft; the inertial velocity carries the air's, and the first step holds that air."""
+    params, x, u = trimmed
+    env = _env({"disturbances": {"seed": 3, "wind": {"speed_mps": 10.0, "from_deg": 45.0},
+                                 "turbulence": {"level": "moderate"}}}, params)
+    x0 = env.initial_state(x)
+    w0 = env.wind_ned_mps
+    assert np.linalg.norm(w0 - wind_ned(SteadyWind(10.0, 45.0), 4500.0)) > 0.5  # turbulence
+    y0 = pl.plant_outputs(x0, env.inputs(u), params)
+    ys = pl.plant_outputs(x, u, params)
+    for i in (pl.Y_ALPHA, pl.Y_BETA, pl.Y_VT):
+        assert y0[i] == pytest.approx(ys[i], abs=1e-9)
+    c_nb = np.array(dcm_nb(*(x[6:10] / np.linalg.norm(x[6:10])))).reshape(3, 3)
+    assert np.allclose(c_nb @ (x0[3:6] - x[3:6]), w0, atol=1e-9)
+    env.advance(x0, u, 1)
+    assert np.array_equal(env.wind_ned_mps, w0)  # held over the first step, not redrawn
+    env.advance(x0, u, 1)
+    assert not np.array_equal(env.wind_ned_mps, w0)
+
+
 def test_shear_profiles():
     w = SteadyWind(speed_mps=10.0, shear="power")
     assert shear_factor(w, 6.096) == pytest.approx(1.0)
@@ -486,3 +508,72 @@ def test_server_applies_the_environment_per_step(trimmed):
         x = env.advance(x, u, 2)
         want.append(env.datagram((k + 1) * 10_000, x, u, 4 * (k + 1), 1, 51, SID))
     assert got == want
+
+
+def test_gps_position_and_ground_velocity_are_held_at_the_fix_rate_with_latency():
+    """10 Hz fixes 30 ms old: the fix taken at sample f is published from sample f + 3 until
+    the next one arrives (the first one before that); everything else passes; the held NED
+    velocity is published in the body axes of the present attitude."""
+    from sitl.sensors import N_VALUES, V_N, V_P, V_PALT, V_Q0, V_Q3, V_U, V_W
+
+    ch = _channel({"sensors": {"gps": {"rate_hz": 10.0, "latency_s": 0.03}}})
+    got = []
+    for k in range(30):
+        v = np.zeros(N_VALUES)
+        v[V_Q0] = 1.0
+        v[V_N] = v[V_U] = v[V_P] = v[V_PALT] = float(k)
+        out = ch.apply(v)
+        got.append(out[V_N])
+        assert out[V_U] == out[V_N] and out[V_P] == out[V_PALT] == float(k)
+    assert got == [0.0] * 13 + [10.0] * 10 + [20.0] * 7
+    # a yaw of 90 deg since the fix: the body velocity turns, the NED velocity is the fix's
+    ch = _channel({"sensors": {"gps": {"rate_hz": 5.0}}})
+    v = np.zeros(N_VALUES)
+    v[V_Q0], v[V_U] = 1.0, 100.0
+    ch.apply(v)
+    v[V_Q0:V_Q3 + 1] = quat_from_euler(0.0, 0.0, math.pi / 2)
+    v[V_U:V_W + 1] = (0.0, -100.0, 0.0)  # the same motion north, seen from the turned body
+    out = ch.apply(v)
+    c_nb = np.array(dcm_nb(*out[V_Q0:V_Q3 + 1])).reshape(3, 3)
+    assert np.allclose(c_nb @ out[V_U:V_W + 1], (100.0, 0.0, 0.0), atol=1e-9)
+
+
+def test_gps_hold_in_the_published_frame_and_its_checks(trimmed):
+    """The realistic preset's 5 Hz / 110 ms GPS as the autopilot decodes it: north and the
+    altitude change only every 20 samples and are the true values of 11 samples before
+    they arrive (float32); the barometric altitude of HIL_SENSOR is not held. A fix period or
+    a latency that is not a whole number of control periods is refused, naming the field."""
+    from pymavlink.dialects.v20 import all as mav
+
+    from autopilot.mavlink.codec import PlantFrameDecoder
+    from autopilot.nav import NavState
+    from autopilot.protocol import PLANT_COMPID, PLANT_SYSID
+    from sitl.sensors import REALISTIC_SENSORS
+
+    assert (REALISTIC_SENSORS.gps.rate_hz, REALISTIC_SENSORS.gps.latency_s) == (5.0, 0.11)
+    params, x0, u = trimmed
+    env = _env({"disturbances": {"sensors": {"gps": {"rate_hz": 5.0, "latency_s": 0.11}},
+                                 "wind": {"speed_mps": 0.0, "vertical_mps": 2.0}}}, params)
+    x = env.initial_state(x0)
+    dec = PlantFrameDecoder()
+    true_n, true_alt, got_n, got_alt, baro = [], [], [], [], []
+    for k in range(75):
+        true_n.append(x[0])
+        true_alt.append(-x[2])
+        datagram = env.datagram(k * 10_000, x, u, k & 0xFF, PLANT_SYSID, PLANT_COMPID)
+        nav = next(e for e in dec.feed(datagram) if isinstance(e, NavState))
+        got_n.append(nav.north_m)
+        got_alt.append(nav.altitude_m)
+        hil = [m for m in mav.MAVLink(None).parse_buffer(datagram) or []
+               if m.get_type() == "HIL_SENSOR"]
+        baro.append(hil[0].pressure_alt)
+        x = env.advance(x, u, 2)
+    f32 = lambda a: float(np.float32(a))  # noqa: E731
+    for k in range(75):
+        fix = 0 if k < 11 else (k - 11) // 20 * 20
+        assert got_n[k] == f32(true_n[fix]) and got_alt[k] == -f32(-true_alt[fix]), k
+    assert len(set(got_n)) == 4  # fixes 0, 20, 40 and 60
+    assert baro == [f32(h) for h in true_alt]  # the barometer climbs every sample
+    for bad, field in (({"rate_hz": 3.0}, "gps.rate_hz"), ({"latency_s": 0.015}, "gps.latency_s")):
+        with pytest.raises(EnvironmentConfigError, match=field):
+            _env({"disturbances": {"sensors": {"gps": bad}}}, params)

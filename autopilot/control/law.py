@@ -41,8 +41,16 @@ from autopilot.control.backstepping import (
     moment_bias_step,
 )
 from autopilot.control.lyapunov import lyapunov_model_rates
-from autopilot.control.outer import altitude_law, heading_to_bank, nz_to_alpha, velocity_law
+from autopilot.control.outer import (
+    airspeed_filter_step,
+    along_path_acceleration,
+    altitude_law,
+    heading_to_bank,
+    nz_to_alpha,
+    velocity_law,
+)
 from autopilot.control.param_layout import (
+    P_AIRSPEED_FILTER_TAU_S,
     P_AIRSPEED_MAX_MPS,
     P_AIRSPEED_MIN_MPS,
     P_ALPHA_MAX_RAD,
@@ -72,6 +80,7 @@ from autopilot.control.param_layout import (
     P_K_H,
     P_K_V,
     P_KI_ALPHA,
+    P_KI_V,
     P_MISSION_BANK_MAX_RAD,
     P_MODE_TRANSFER_TAU_S,
     P_MOMENT_BIAS_GAIN,
@@ -146,7 +155,9 @@ M_D2 = 35  # 35..37 angular-acceleration (moment) bias estimate d2 (p, q, r) [ra
 M_X2PREV = 38  # 38..40 body rates of the frame that last updated d2 [rad/s]
 M_A2PREV = 41  # 41..43 on-board model x2_dot at that frame (measured surfaces) [rad/s^2]
 M_TPREV = 44  # time stamp of that frame [s]
-M_N = 45
+M_VHAT = 45  # complementary-filter airspeed estimate [m/s] (the measurement while off)
+M_VINT = 46  # integral of the airspeed error z_V [m] (0 while off)
+M_N = 47
 
 # Output vector.
 O_DE, O_DA, O_DR, O_THR = 0, 1, 2, 3
@@ -169,6 +180,9 @@ O_X2D = 42  # 42..44
 O_D2 = 45  # 45..47 moment bias estimate d2 [rad/s^2] (before the gain)
 O_N = 48
 
+SPEED_INTEGRAL_MAX_MPS2 = 1.0
+"""Bound on the speed law's integral term |k_I,V int z_V| [m/s^2] (a tenth of g: trims out
+a mean error, never flies the aircraft)."""
 HEDGE_MAX_FACTOR = 3.0
 """The hedge on each x1 reference is bounded by this multiple of its acceleration limit."""
 COS_THETA_GUARD = math.cos(80.0 * math.pi / 180.0)
@@ -323,6 +337,8 @@ def reset_memory(P, c, ac, eng, nav):
     mem[M_UDES + 2] = nav[N_DR]
     mem[M_SPEED] = nav[N_V]
     mem[M_SPEED + 1] = 0.0
+    mem[M_VHAT] = max(nav[N_V], 1.0)
+    mem[M_VINT] = 0.0
     # entry as for a mode switch, with no reference acceleration fed forward before (steady
     # flight, as for d2): the first step hands over minus the prefilters' initial
     # acceleration (e.g. beta from its trim value towards the 0 target), decaying, so that the
@@ -334,7 +350,12 @@ def reset_memory(P, c, ac, eng, nav):
 @njit(cache=True)
 def _speed_and_throttle(P, c, ac, eng, mem, nav, tgt, dt, nsub, rho, mach, u0, bias):
     """Step 2: airspeed prefilter (hedged against throttle saturation) and the throttle law
-    (Eq. 30), in every mode; updates ``mem``. Returns ``(thr, v_d, z_v, thrust, c_t)``."""
+    (Eq. 30), in every mode; updates ``mem``. Returns ``(thr, v_d, z_v, thrust, c_t)``.
+
+    Two additions, off by default (0: Eq. 30 bit for bit): with ``airspeed_filter_tau_s`` the
+    law regulates the complementary filter's airspeed, not the measured one; with ``ki_v``
+    it adds an integral of z_V (frozen while the lever is on the limit it would push
+    further, bounded at ``SPEED_INTEGRAL_MAX_MPS2``)."""
     o = P_SPEED_OMEGA
     v_d, v_d_dot, _, xn, vn = prefilter_step(
         mem[M_SPEED], mem[M_SPEED + 1], tgt[T_V], P[P_HEDGE_SPEED] * mem[M_VHEDGE], dt, nsub,
@@ -342,11 +363,27 @@ def _speed_and_throttle(P, c, ac, eng, mem, nav, tgt, dt, nsub, rho, mach, u0, b
     mem[M_SPEED] = xn
     mem[M_SPEED + 1] = vn
     v = max(nav[N_V], 1.0)
+    tau = P[P_AIRSPEED_FILTER_TAU_S]
+    ki_v = P[P_KI_V]
+    v_est = mem[M_VHAT] if tau > 0.0 else v
+    a_integral = ki_v * mem[M_VINT] if ki_v > 0.0 else 0.0
     thr, vhedge, z_v, _, thrust, c_t = velocity_law(
         c, ac, eng, nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA], nav[N_P], nav[N_Q],
         nav[N_R], v, rho, mach, nav[N_ALT], nav[N_POWER], u0, bias, v_d, v_d_dot, P[P_K_V],
-        P[P_THROTTLE_MIN], P[P_THROTTLE_MAX])
+        P[P_THROTTLE_MIN], P[P_THROTTLE_MAX], v_est, a_integral)
     mem[M_VHEDGE] = vhedge
+    if tau > 0.0:
+        a_along = along_path_acceleration(nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA],
+                                          nav[N_FX], nav[N_FY], nav[N_FZ], ac[AC_G])
+        mem[M_VHAT] = airspeed_filter_step(v_est, v, a_along, dt, tau)
+    else:
+        mem[M_VHAT] = v  # ready for a filter switched on in flight
+    if ki_v > 0.0:
+        pushing = ((thr >= P[P_THROTTLE_MAX] and z_v < 0.0)
+                   or (thr <= P[P_THROTTLE_MIN] and z_v > 0.0))
+        if not pushing:
+            lim = SPEED_INTEGRAL_MAX_MPS2 / ki_v
+            mem[M_VINT] = min(max(mem[M_VINT] + dt * z_v, -lim), lim)
     return thr, v_d, z_v, thrust, c_t
 
 

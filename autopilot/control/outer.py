@@ -125,8 +125,33 @@ def speed_dynamics(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho, 
 
 
 @njit(cache=True)
+def along_path_acceleration(alpha, beta, phi, theta, fx, fy, fz, g):
+    """Measured acceleration along the air path [m/s^2]: the accelerometer's specific force
+    (body axes) plus gravity, projected on the wind x axis (the kinematics of Eq. 26 with the
+    measured force instead of the model's). In still air it is dV/dt; in a wind field it is
+    the inertial part of dV/dt, without the air mass's own acceleration (the gusts)."""
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    sb, cb = math.sin(beta), math.cos(beta)
+    sp, cp = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    return (ca * cb * fx + sb * fy + sa * cb * fz
+            + g * (-ca * cb * st + sb * sp * ct + sa * cb * cp * ct))
+
+
+@njit(cache=True)
+def airspeed_filter_step(v_hat, v_meas, a_along, dt, tau):
+    """One step of the complementary airspeed filter (TECS, Lambregts 1983; ArduPilot's
+    ``AP_TECS::_update_speed``): ``v_hat_dot = a_along + (v_meas - v_hat) / tau``, the
+    correction discretised exactly over ``dt`` [s]. High frequencies come from the
+    accelerometer, low ones from the air data, so the air mass's gusts faster than ``tau``
+    never reach the speed law."""
+    k = 1.0 - math.exp(-dt / tau)
+    return v_hat + dt * a_along + k * (v_meas - v_hat)
+
+
+@njit(cache=True)
 def velocity_law(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho, mach, altitude,
-                 power_pct, u0, bias, v_d, v_d_dot, k_v, thr_min, thr_max):
+                 power_pct, u0, bias, v_d, v_d_dot, k_v, thr_min, thr_max, v_est, a_integral):
     """Throttle from Eq. (30) corrected: ``h u = -k_V z_V - f + V_d_dot``.
 
     ``h u`` is the thrust increment through the on-board steady map: the law asks for
@@ -135,16 +160,24 @@ def velocity_law(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho, ma
     with ``h = cos a cos b C_T / m`` and ``C_T = dT/dthrottle`` exact on each linear piece of
     the map (idle..mil, mil..max).
 
+    ``z_V = v_est - V_d`` with ``v_est`` the airspeed the law regulates (the measured one,
+    or the complementary filter's :func:`airspeed_filter_step`); ``a_integral`` [m/s^2]
+    (``k_I,V`` times the integral of z_V; exactly 0 when off) is subtracted from the demanded
+    acceleration: ``h u = -k_V z_V - a_integral - f + V_d_dot``.
+
     Returns ``(throttle, hedge, z_v, f, thrust, c_t)``: ``hedge`` [m/s^2] is the
     acceleration lost to the lever limits, for the airspeed prefilter.
     """
     m = ac[AC_MASS]
     f, thrust = speed_dynamics(c, ac, eng, alpha, beta, phi, theta, p, q, r, airspeed, rho,
                                mach, altitude, power_pct, u0, bias)
-    z_v = airspeed - v_d
+    z_v = v_est - v_d
     h_unit = math.cos(alpha) * math.cos(beta) / m  # dV_dot / dT [1/kg]
     h_unit = max(h_unit, 1e-3 / m)
-    t_des = thrust + (-k_v * z_v - f + v_d_dot) / h_unit
+    a_des = -k_v * z_v
+    if a_integral != 0.0:  # off: Eq. 30's expression, bit for bit
+        a_des -= a_integral
+    t_des = thrust + (a_des - f + v_d_dot) / h_unit
     p_des = power_from_thrust(eng, t_des, mach, altitude)
     thr = min(max(tgear_inverse(p_des), thr_min), thr_max)
     t_ach = steady_thrust(eng, thr, mach, altitude)

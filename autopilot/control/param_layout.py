@@ -2,7 +2,7 @@
 ``python -m autopilot.control.params > autopilot/control/param_layout.py`` from the
 fields of :class:`autopilot.control.params.ControlParams`; do not edit."""
 
-P_N = 73
+P_N = 75
 P_CONTROL_RATE_HZ = 0
 P_K1 = 1
 P_K2 = 2
@@ -76,3 +76,5 @@ P_MISSION_CLIMB_RATE_MPS = 69
 P_MISSION_LOITER_RADIUS_M = 70
 P_GCS_TIMEOUT_S = 71
 P_GCS_LOSS_ACTION = 72
+P_AIRSPEED_FILTER_TAU_S = 73
+P_KI_V = 74

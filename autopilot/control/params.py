@@ -191,6 +191,16 @@ class ControlParams:
     """What it does: 0 continue, 1 hold altitude, heading and speed in AUTOPILOT, 2 return
     to launch in MISSION [-]."""
 
+    # --- the speed law in a turbulent sky (issue 11; both off by default) ---------------
+    airspeed_filter_tau_s: float = 0.0
+    """Time constant of the complementary airspeed filter feeding the speed law (0: off, the
+    law uses the measured airspeed): the along-path acceleration from the accelerometer,
+    integrated, corrected toward the measured airspeed with this time constant, so that
+    gusts faster than it do not drive the throttle (TECS-style) [s]."""
+    ki_v: float = 0.0
+    """Integral gain on the airspeed error of the speed law, frozen while the throttle is on
+    a limit it would push further (0: off, Eq. 30 as printed) [1/s^2]."""
+
     def validate(self) -> ControlParams:
         """Raise ``ValueError`` naming the first invalid field; return ``self`` if valid."""
         for f in fields(self):
@@ -219,6 +229,9 @@ class ControlParams:
                     raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
             if axis not in ("alt",) and getattr(self, f"{axis}_rate_max") <= 0.0:
                 raise ValueError(f"{axis}_rate_max: must be > 0")
+        for name in ("airspeed_filter_tau_s", "ki_v"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"{name}: must be >= 0 (0: off), got {getattr(self, name)!r}")
         if not isinstance(self.prefilter_substeps, int) or not 1 <= self.prefilter_substeps <= 64:
             raise ValueError("prefilter_substeps: must be an integer in 1..64")
         if not 10.0 <= self.control_rate_hz <= 1000.0:
@@ -360,6 +373,8 @@ PARAM_TABLE: Mapping[str, ParamSpec] = MappingProxyType({
     "ALT_KGAM": _p("k_gamma", 0.05, 10.0, "1/s"),
     "SPD_KV": _p("k_v", 0.05, 10.0, "1/s"),
     "SPD_HEDGE": _p("hedge_speed", 0.0, 1.0, "-"),
+    "SPD_FILT_S": _p("airspeed_filter_tau_s", 0.0, 60.0, "s"),
+    "SPD_KI": _p("ki_v", 0.0, 2.0, "1/s^2"),
     "HDG_K": _p("heading_gain", 0.01, 5.0, "1/s"),
     "LIM_ALPHA_MIN": _p("alpha_min_rad", -15.0 * DEG_TO_RAD, -0.1 * DEG_TO_RAD, "rad"),
     "LIM_ALPHA_MAX": _p("alpha_max_rad", 5.1 * DEG_TO_RAD, 40.0 * DEG_TO_RAD, "rad"),

@@ -5,8 +5,10 @@ name: sky-hold-moderate
 aircraft: {aero: hifi, xcg: 0.35}
 trim: {altitude_m: 4500, airspeed_mps: 175}
 duration_s: 600
+# The autothrottle regulates the complementary-filtered airspeed (SPD_FILT_S, TECS-style)
+# with an integral term (SPD_KI): Eq. 30 on the raw airspeed chases the gusts onto idle.
 commands:
-  - {at_s: 0, mode: AUTOPILOT}
+  - {at_s: 0, params: {SPD_FILT_S: 5, SPD_KI: 0.1}, mode: AUTOPILOT, altitude_m: 4500}
 disturbances:
   seed: 1
   turbulence: {level: moderate}

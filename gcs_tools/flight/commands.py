@@ -2,9 +2,10 @@
 offline loop (``simulate``), the launcher and live runs alike.
 
 :func:`entry_commands`: a scenario entry -> the typed handler commands
-(``autopilot.commands``), mode first, then attitude or load factor, altitude, airspeed,
-heading, every value rounded to float32 as a COMMAND_LONG parameter carries it (so the
-offline loop and a ground station over UDP give the handler the same numbers).
+(``autopilot.commands``): parameters first (``SetParam``, a PARAM_SET on the wire), then the
+mode, attitude or load factor, altitude, airspeed, heading, every value rounded to float32 as
+a COMMAND_LONG (or PARAM_SET) parameter carries it (so the offline loop and a ground station
+over UDP give the handler the same numbers).
 
 :func:`wire_command`: a typed command -> the COMMAND_LONG ``(command, params)`` that makes
 the autopilot's endpoint build it. An altitude without a climb rate goes as
@@ -41,6 +42,8 @@ def entry_commands(step: CommandStep | AfterStep, index: int, alpha_ref_deg: flo
     from autopilot.protocol import CustomMode
 
     out: list[Any] = []
+    for name, value in (step.params or {}).items():
+        out.append(ac.SetParam(name, _f32(value)))
     if step.mode is not None:
         out.append(ac.SetMode(int(CustomMode[step.mode])))
     alpha = f32(resolve_alpha(step, alpha_ref_deg, index))
@@ -86,4 +89,7 @@ def wire_command(cmd: Any) -> tuple[int, list[float]]:
         return mav.MAV_CMD_DO_CHANGE_SPEED, [0.0, float(cmd.airspeed_mps), -1.0]
     if isinstance(cmd, ac.SetHeading):
         return mav.MAV_CMD_GUIDED_CHANGE_HEADING, [1.0, float(cmd.heading_deg)]
+    if isinstance(cmd, ac.SetParam):
+        raise ValueError(f"{cmd!r} is a PARAM_SET, not a COMMAND_LONG: send it with the "
+                         f"ground-station client's param_set")
     raise ValueError(f"no MAVLink command for {cmd!r}")

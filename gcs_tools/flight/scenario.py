@@ -10,13 +10,17 @@ A scenario is YAML::
       - {at_s: 0, mode: AUTOPILOT}
       - {at_s: 5, altitude_m: 4000, climb_rate_mps: -20}
 
-Command keys: ``mode`` (ATTITUDE | PILOT | AUTOPILOT), ``alpha_deg`` or ``alpha_delta_deg``
-(the same target given relative to the trim angle of attack, which is only known once the
-aircraft is trimmed: resolved by :func:`resolve_alpha`), ``beta_deg``, ``roll_deg``,
-``nz_g``, ``altitude_m`` (optionally ``climb_rate_mps``, magnitude used, sign ignored as the
-command handler does), ``airspeed_mps``, ``heading_deg``. Keys in one entry combine; the
-entry is translated into typed commands of :mod:`autopilot.commands` (mode first) by the
-simulator, so a scenario goes through the same handler as MAVLink commands.
+Command keys: ``params`` (autopilot parameters by their MAVLink names,
+``autopilot.control.params.PARAM_TABLE``, e.g. ``{SPD_FILT_S: 5}``: each one a PARAM_SET
+through the command handler, before the entry's mode and targets, in the order given; names
+and ranges checked here), ``mode`` (ATTITUDE | PILOT | AUTOPILOT), ``alpha_deg`` or
+``alpha_delta_deg`` (the same target given relative to the trim angle of attack, which is
+only known once the aircraft is trimmed: resolved by :func:`resolve_alpha`), ``beta_deg``,
+``roll_deg``, ``nz_g``, ``altitude_m`` (optionally ``climb_rate_mps``, magnitude used, sign
+ignored as the command handler does), ``airspeed_mps``, ``heading_deg``. Keys in one entry
+combine; the entry is translated into typed commands of :mod:`autopilot.commands`
+(parameters, then the mode, then the targets) by the simulator, so a scenario goes through
+the same handler as MAVLink commands.
 
 Everything is checked before anything flies: unknown keys, wrong types, NaN/inf, targets
 outside the envelope below, an entry earlier than the one before it, or after the end of the
@@ -167,11 +171,16 @@ class _Targets(BaseModel):
     """Airspeed target [m/s] (every mode)."""
     heading_deg: float | None = _f(-360.0, 360.0)
     """Heading target [deg] (AUTOPILOT heading hold)."""
+    params: dict[str, float] | None = None
+    """Autopilot parameters to set first: MAVLink name -> value in the parameter's unit
+    (``autopilot.control.params.PARAM_TABLE``), applied in the order given."""
 
     @model_validator(mode="after")
     def _consistent(self) -> _Targets:
-        if all(getattr(self, k) is None for k in TARGET_KEYS + ("mode",)):
-            raise ValueError("an entry needs a mode or at least one target key")
+        if all(getattr(self, k) is None for k in TARGET_KEYS + ("mode", "params")):
+            raise ValueError("an entry needs a mode, parameters or at least one target key")
+        if self.params is not None:
+            _check_params(self.params)
         if self.alpha_deg is not None and self.alpha_delta_deg is not None:
             raise ValueError("give alpha_deg or alpha_delta_deg, not both")
         if self.climb_rate_mps is not None and self.altitude_m is None:
@@ -182,6 +191,28 @@ class _Targets(BaseModel):
                                       or self.alpha_delta_deg is not None):
             raise ValueError("nz_g (PILOT) and alpha/beta (ATTITUDE) cannot combine")
         return self
+
+
+def _check_params(params: dict[str, float]) -> None:
+    """Names in the autopilot's table, values finite, in its range, whole where the field is
+    an integer (the command handler checks the same again at run time, with the live set)."""
+    from dataclasses import fields
+
+    from autopilot.control.params import PARAM_TABLE, ControlParams
+
+    if not params:
+        raise ValueError("params: give at least one NAME: value")
+    ints = {f.name for f in fields(ControlParams) if f.type in (int, "int")}
+    for name, value in params.items():
+        spec = PARAM_TABLE.get(name)
+        if spec is None:
+            raise ValueError(f"params.{name}: unknown autopilot parameter (names as the "
+                             f"ground station lists them, e.g. SPD_KV)")
+        if not math.isfinite(value) or not spec.min_value <= value <= spec.max_value:
+            raise ValueError(f"params.{name}: {value:g} is outside "
+                             f"[{spec.min_value:g}, {spec.max_value:g}] {spec.unit}")
+        if spec.field in ints and value != int(value):
+            raise ValueError(f"params.{name}: must be a whole number")
 
 
 class CommandStep(_Targets):
