@@ -64,10 +64,13 @@ def _our_processes(tag: str) -> list[int]:
 DISTURBED = {
     **SHORT,
     "name": "short-launch-disturbed",
+    "commands": [{**SHORT["commands"][0], "params": {"SPD_FILT_S": 5.0, "SPD_KI": 0.1}},
+                 *SHORT["commands"][1:]],
     "disturbances": {"seed": 11, "wind": {"speed_mps": 20.0, "from_deg": 270.0},
                      "turbulence": {"level": "moderate"}, "sensors": "realistic"},
 }
-"""SHORT in a 20 m/s west wind, moderate turbulence, realistic sensors (issue 11)."""
+"""SHORT in a 20 m/s west wind, moderate turbulence, realistic sensors (issue 11), with the
+turbulence speed-law parameters set first (PARAM_SETs over UDP, the handler offline)."""
 
 
 @pytest.fixture(scope="module")

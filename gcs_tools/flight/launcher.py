@@ -503,8 +503,11 @@ def _send(link: _Link, cmd: Any, timeout_s: float) -> tuple[str, str]:
     """One command to the autopilot; (result name, STATUSTEXT reason)."""
     from pymavlink.dialects.v20 import all as mav
 
+    from autopilot.commands import SetParam
     from gcs_tools.link.protocol import StatusText, result_name
 
+    if isinstance(cmd, SetParam):
+        return _send_param(link, cmd, timeout_s)
     try:
         cmd_id, params = wire_command(cmd)
     except ValueError as e:
@@ -518,6 +521,30 @@ def _send(link: _Link, cmd: Any, timeout_s: float) -> tuple[str, str]:
     with contextlib.suppress(LaunchError):
         link.wait(lambda e: isinstance(e, StatusText), 0.5, "STATUSTEXT")
     return name, " ".join(link.statustexts)
+
+
+def _send_param(link: _Link, cmd: Any, timeout_s: float) -> tuple[str, str]:
+    """A scenario parameter as a ground station sets it: PARAM_SET, resent until the
+    PARAM_VALUE (or PARAM_ERROR) of that name; ACCEPTED when the vehicle now holds the value
+    (float32, as the message carries it), else DENIED with the STATUSTEXT reason (the
+    offline handler's result names)."""
+    import struct
+
+    from gcs_tools.link.protocol import ParamError, ParamValue, StatusText
+
+    key = cmd.name.strip().upper()
+    want = struct.unpack("<f", struct.pack("<f", float(cmd.value)))[0]
+    link.statustexts.clear()
+    ev = link._retried(
+        lambda _attempt: link.autopilot.send_param_set(key, cmd.value),
+        lambda e: (isinstance(e, (ParamValue, ParamError)) and e.name == key
+                   and not link.copies.repeat),
+        link.rtt.rto_s, timeout_s, f"PARAM_VALUE of {cmd!r}")
+    if isinstance(ev, ParamValue) and ev.value == want:
+        return "ACCEPTED", ""
+    with contextlib.suppress(LaunchError):  # the reason follows the old value
+        link.wait(lambda e: isinstance(e, StatusText), 0.5, "STATUSTEXT")
+    return "DENIED", " ".join(link.statustexts)
 
 
 def _read_log(path: Path) -> tuple[tuple[str, ...], dict[int, Any]]:
@@ -590,22 +617,27 @@ def _specs(plans: list[Any], applied: list[AppliedCommand], commands_log: Path
            ) -> list[Any]:
     """Target changes per accepted entry, from the autopilot's command log (targets before
     the entry's first command and after its last), as the offline loop computes them."""
+    from autopilot.commands import SetParam
+
     if not commands_log.exists():
         return []
     records = [r for line in commands_log.read_text().splitlines() if line
                for r in (json.loads(line),) if _executed(r)]
-    if len(records) != len(applied):
+    # the command log holds COMMAND_LONGs; a scenario's parameters went as PARAM_SETs
+    sent = [a for a in applied if not a.command.startswith(f"{SetParam.__name__}(")]
+    if len(records) != len(sent):
         raise LaunchError(f"the autopilot logged {len(records)} commands, "
-                          f"{len(applied)} were sent")
+                          f"{len(sent)} were sent")
     by_entry: dict[int, list[dict[str, Any]]] = {}
-    for a, r in zip(applied, records, strict=True):
+    for a, r in zip(sent, records, strict=True):
         if a.result == "ACCEPTED":
             by_entry.setdefault(a.index, []).append(r)
     specs: list[Any] = []
     for i, step, alpha, cmds in plans:
         got = by_entry.get(i)
-        if got is None or len(got) != len(cmds):
-            continue  # refused or never sent
+        n_logged = sum(not isinstance(c, SetParam) for c in cmds)
+        if got is None or len(got) != n_logged:
+            continue  # refused or never sent (or parameters only: no target changes)
         before = SimpleNamespace(**got[0]["before"])
         after = SimpleNamespace(**got[-1]["after"])
         specs.extend(target_changes(step, i, step_usec(step.at_s) / 1e6, alpha, before,

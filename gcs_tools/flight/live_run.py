@@ -280,7 +280,16 @@ async def _send_entry(c: GcsClient, step: CommandStep | AfterStep, index: int,
                       alpha0_deg: float) -> None:
     """The entry's commands (:func:`gcs_tools.flight.commands.entry_commands`, the offline
     order and wire form), each awaiting its ACK."""
+    from autopilot.commands import SetParam
+    from gcs_tools.link.protocol import ParamRefused
+
     for cmd in entry_commands(step, index, alpha0_deg):
+        if isinstance(cmd, SetParam):  # a PARAM_SET, as any ground station sets it
+            try:
+                await c.param_set(cmd.name, cmd.value)
+            except ParamRefused as e:
+                raise ScenarioError(f"params.{e.name}: refused: {e.reason}") from None
+            continue
         command, params = wire_command(cmd)
         await c.command_long(command, *params)
 
