@@ -4,11 +4,13 @@
                                                      [--seeds 1 2 3] [--duration-s 600]
 
 Flies ``benchmarks/scenarios/sky-hold-moderate.yaml`` (hi-fi plant, x_cg 0.35, AUTOPILOT
-hold) with each turbulence level and seed offline (``gcs_tools.flight.simulate``: the same
-bytes as over UDP) and prints, per run, the figures the issue sets targets on: altitude
-error RMS and max [m] (targets <= 3, <= 10), mean airspeed error [m/s] (<= 0.5; the true
-airspeed relative to the air minus the 175 m/s target), max |beta| [deg] (<= 1.5), and the
-largest surface deflections [deg] against their limits (25, 21.5, 30), plus the CPU time.
+hold at 4500 m, the autothrottle on the complementary-filtered airspeed with an integral term:
+``SPD_FILT_S`` 5 s, ``SPD_KI`` 0.1 1/s^2 set as the first command) with each turbulence level
+and seed offline (``gcs_tools.flight.simulate``: the same bytes as over UDP) and prints, per
+run, the figures the issue sets targets on: altitude error RMS and max [m] (targets <= 3,
+<= 10), mean airspeed error [m/s] (<= 0.5; the true airspeed relative to the air minus the
+175 m/s target), max |beta| [deg] (<= 1.5), and the largest surface deflections [deg]
+against their limits (25, 21.5, 30), plus the CPU time.
 """
 
 from __future__ import annotations
