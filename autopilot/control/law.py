@@ -66,6 +66,8 @@ from autopilot.control.lqr import lqr_law, lqr_schedule
 from autopilot.control.lyapunov import lyapunov_model_rates, lyapunov_values
 from autopilot.control.ndi import ndi_law
 from autopilot.control.outer import (
+    airspeed_filter_step,
+    along_path_acceleration,
     altitude_law,
     heading_to_bank,
     nz_to_alpha,
@@ -74,6 +76,7 @@ from autopilot.control.outer import (
     wrap_pi,
 )
 from autopilot.control.param_layout import (
+    P_AIRSPEED_FILTER_TAU_S,
     P_AIRSPEED_MAX_MPS,
     P_AIRSPEED_MIN_MPS,
     P_ALPHA_MAX_RAD,
@@ -105,6 +108,7 @@ from autopilot.control.param_layout import (
     P_K_H,
     P_K_V,
     P_KI_ALPHA,
+    P_KI_V,
     P_LQR_INTEGRAL_LIMIT_RAD_S,
     P_MISSION_BANK_MAX_RAD,
     P_MODE_TRANSFER_TAU_S,
@@ -146,6 +150,10 @@ from autopilot.onboard_model import (
     steady_thrust,
     thrust_from_power,
 )
+
+SPEED_INTEGRAL_MAX_MPS2 = 1.0
+"""Bound on the speed law's integral term |k_I,V int z_V| [m/s^2] (a tenth of g: trims out
+a mean error, never flies the aircraft)."""
 
 HEDGE_MAX_FACTOR = 3.0
 """The hedge on each x1 reference is bounded by this multiple of its acceleration limit."""
@@ -307,6 +315,8 @@ def reset_memory(P, c, ac, eng, nav):
     mem[M_UDES + 2] = nav[N_DR]
     mem[M_SPEED] = nav[N_V]
     mem[M_SPEED + 1] = 0.0
+    mem[M_VHAT] = max(nav[N_V], 1.0)
+    mem[M_VINT] = 0.0
     # entry as for a mode switch, with no reference acceleration fed forward before (steady
     # flight, as for d2): the first step hands over minus the prefilters' initial
     # acceleration (e.g. beta from its trim value towards the 0 target), decaying, so that the
@@ -340,7 +350,12 @@ def _speed_rate_limit(P, c, ac, eng, mem, nav, tgt, v, rho, mach, u0, bias):
 @njit(cache=True)
 def _speed_and_throttle(P, c, ac, eng, mem, nav, tgt, dt, nsub, rho, mach, u0, bias):
     """Step 2: airspeed prefilter (hedged against throttle saturation) and the throttle law
-    (Eq. 30), in every mode; updates ``mem``. Returns ``(thr, v_d, z_v, thrust, c_t)``."""
+    (Eq. 30), in every mode; updates ``mem``. Returns ``(thr, v_d, z_v, thrust, c_t)``.
+
+    Two additions, off by default (0: Eq. 30 bit for bit): with ``airspeed_filter_tau_s`` the
+    law regulates the complementary filter's airspeed, not the measured one; with ``ki_v``
+    it adds an integral of z_V (frozen while the lever is on the limit it would push
+    further, bounded at ``SPEED_INTEGRAL_MAX_MPS2``)."""
     o = P_SPEED_OMEGA
     v = max(nav[N_V], 1.0)
     rate_max = _speed_rate_limit(P, c, ac, eng, mem, nav, tgt, v, rho, mach, u0, bias)
@@ -349,11 +364,27 @@ def _speed_and_throttle(P, c, ac, eng, mem, nav, tgt, dt, nsub, rho, mach, u0, b
         P[o], P[o + 1], P[P_AIRSPEED_MIN_MPS], P[P_AIRSPEED_MAX_MPS], rate_max, P[o + 3])
     mem[M_SPEED] = xn
     mem[M_SPEED + 1] = vn
+    tau = P[P_AIRSPEED_FILTER_TAU_S]
+    ki_v = P[P_KI_V]
+    v_est = mem[M_VHAT] if tau > 0.0 else v
+    a_integral = ki_v * mem[M_VINT] if ki_v > 0.0 else 0.0
     thr, vhedge, z_v, _, thrust, c_t = velocity_law(
         c, ac, eng, nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA], nav[N_P], nav[N_Q],
         nav[N_R], v, rho, mach, nav[N_ALT], nav[N_POWER], u0, bias, v_d, v_d_dot, P[P_K_V],
-        P[P_THROTTLE_MIN], P[P_THROTTLE_MAX])
+        P[P_THROTTLE_MIN], P[P_THROTTLE_MAX], v_est, a_integral)
     mem[M_VHEDGE] = vhedge
+    if tau > 0.0:
+        a_along = along_path_acceleration(nav[N_ALPHA], nav[N_BETA], nav[N_PHI], nav[N_THETA],
+                                          nav[N_FX], nav[N_FY], nav[N_FZ], ac[AC_G])
+        mem[M_VHAT] = airspeed_filter_step(v_est, v, a_along, dt, tau)
+    else:
+        mem[M_VHAT] = v  # ready for a filter switched on in flight
+    if ki_v > 0.0:
+        pushing = ((thr >= P[P_THROTTLE_MAX] and z_v < 0.0)
+                   or (thr <= P[P_THROTTLE_MIN] and z_v > 0.0))
+        if not pushing:
+            lim = SPEED_INTEGRAL_MAX_MPS2 / ki_v
+            mem[M_VINT] = min(max(mem[M_VINT] + dt * z_v, -lim), lim)
     return thr, v_d, z_v, thrust, c_t
 
 

@@ -2,7 +2,7 @@
 ``python -m autopilot.control.params > autopilot/control/param_layout.py`` from the
 fields of :class:`autopilot.control.params.ControlParams`; do not edit."""
 
-P_N = 84
+P_N = 86
 P_CONTROL_RATE_HZ = 0
 P_K1 = 1
 P_K2 = 2
@@ -87,3 +87,5 @@ P_CTRL_LAW = 80
 P_NDI_K_SLOW = 81
 P_NDI_K_FAST = 82
 P_LQR_INTEGRAL_LIMIT_RAD_S = 83
+P_AIRSPEED_FILTER_TAU_S = 84
+P_KI_V = 85

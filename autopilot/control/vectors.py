@@ -54,7 +54,9 @@ M_XI = 46  # 46..48 PI-LQR integrators [rad s] (autopilot.control.lqr)
 M_VV = 49  # 1 while the roll axis is the velocity-vector roll sigma (PILOT/ATTITUDE edges)
 M_SIGMA = 50  # sigma: roll angle about the velocity vector, integrated p_s [rad]
 M_SIGMA_CMD = 51  # sigma command (the bank target's capture, held where it is undefined) [rad]
-M_N = 52
+M_VHAT = 52  # complementary-filter airspeed estimate [m/s] (the measurement while off)
+M_VINT = 53  # integral of the airspeed error z_V [m] (0 while off)
+M_N = 54
 
 # Output vector.
 O_DE, O_DA, O_DR, O_THR = 0, 1, 2, 3
