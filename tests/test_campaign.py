@@ -224,3 +224,23 @@ def test_table_summary_and_plots_from_records(tmp_path: Path) -> None:
     assert doc["sensitivity"]["trim.altitude_m"]["pass_rate_upper_half"] == 0.5
     files = {p.name for p in write_plots(c, rows, names, tmp_path)}
     assert {"envelope.png", "pass_rate.png", "scatter_final.png"} <= files
+
+
+def test_plant_and_controller_are_campaign_keys() -> None:
+    """Issue 15: ``aircraft.plant`` varies like any key (and issue 14's ``controller``); a
+    batch of both plants flies each run as ``simulate`` does."""
+    from gcs_tools.campaign.engine import _fly_batch
+    from gcs_tools.flight.simulate import SimulationResult, simulate
+
+    c = parse_campaign(spec(runs=6, vary={"aircraft.plant": {"grid": ["tp1538", "jsbsim"]},
+                                          "controller": {"grid": ["backstepping", "lqr",
+                                                                  "ndi"]}}))
+    runs = resolve_runs(c)
+    pairs = {(r.scenario().aircraft.plant, r.scenario().controller) for r in runs}
+    assert pairs == {(p, law) for p in ("tp1538", "jsbsim")
+                     for law in ("backstepping", "lqr", "ndi")}
+    mixed = [r.scenario() for r in runs if r.scenario().controller == "backstepping"]
+    flown = _fly_batch(mixed)
+    for scenario, res in zip(mixed, flown, strict=True):
+        assert isinstance(res, SimulationResult), res
+        assert repr(res.metrics) == repr(simulate(scenario).metrics)

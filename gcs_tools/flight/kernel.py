@@ -164,6 +164,7 @@ def frame_values_of(x, u, y):
     v[sn.V_THROTTLE] = min(max(u[0], 0.0), 1.0)
     v[sn.V_POWER], v[sn.V_THRUST], v[sn.V_MACH] = x[13], y[Y_THRUST], y[Y_MACH]
     v[sn.V_OOR] = 1.0 if y[Y_AERO_OOR] > 0.0 else 0.0
+    v[sn.V_PALT] = -x[2]  # pressure altitude: the barometer's (sitl.sensors.frame_values)
     return v
 
 
@@ -179,7 +180,7 @@ def wire_values(x, u, y, w):
     f[_S0 + 6], f[_S0 + 7], f[_S0 + 8] = 0.0, 0.0, 0.0
     f[_S0 + 9] = v[sn.V_PS] / _PA_PER_HPA
     f[_S0 + 10] = v[sn.V_QBAR] / _PA_PER_HPA
-    f[_S0 + 11] = -v[sn.V_D]
+    f[_S0 + 11] = v[sn.V_PALT]
     f[_S0 + 12] = v[sn.V_TEMP] - _ZERO_C
     f[_O0 + 0], f[_O0 + 1], f[_O0 + 2] = v[sn.V_N], v[sn.V_E], v[sn.V_D]
     f[_O0 + 3], f[_O0 + 4], f[_O0 + 5], f[_O0 + 6] = (v[sn.V_Q0], v[sn.V_Q1], v[sn.V_Q2],
