@@ -177,13 +177,23 @@ class Plant:
         return math.nan
 
 
+def _cpu_s(pid: int) -> float:
+    """CPU time (user + system) of process ``pid`` so far [s] (``/proc/PID/stat``)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def trim_peer(sock: socket.socket, plant: tuple[str, int], stop_at_us: int,
-              arrivals: list[float] | None = None, key_file: Path | None = None
+              arrivals: list[float] | None = None, key_file: Path | None = None,
+              cpu: dict[str, float] | None = None, plant_pid: int | None = None
               ) -> tuple[int, float, float]:
     """Answer every new plant sample with the controls it reports (the trim) until the sample
     at ``stop_at_us``: (samples answered, wall time of the first and of the last sample).
     With ``key_file``: every datagram verified and every answer signed, as the autopilot's
-    plant side does."""
+    plant side does. With ``cpu`` (and ``plant_pid``): the CPU time of this peer and of the
+    plant between the first and the last sample go there (``peer_s``, ``plant_s``) -- the
+    cost of a step, where wall time on a shared machine is mostly waiting."""
     from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls, nav_time_usec
     from autopilot.nav import NavState
 
@@ -212,10 +222,16 @@ def trim_peer(sock: socket.socket, plant: tuple[str, int], stop_at_us: int,
                 continue  # a re-sent sample (already answered)
             if n == 0:
                 t_first = now
+                if cpu is not None:
+                    cpu["peer_s"] = -time.thread_time()
+                    cpu["plant_s"] = -_cpu_s(plant_pid) if plant_pid is not None else 0.0
             last_t, t_last = t, now
             if arrivals is not None:
                 arrivals.append(now)
             if t >= stop_at_us:
+                if cpu is not None:
+                    cpu["peer_s"] += time.thread_time()
+                    cpu["plant_s"] += _cpu_s(plant_pid) if plant_pid is not None else 0.0
                 return n, t_first, t_last
             reply = encode_actuator_controls(t, ev.elevator_rad, ev.aileron_rad, ev.rudder_rad,
                                              ev.throttle, seq)
@@ -225,9 +241,10 @@ def trim_peer(sock: socket.socket, plant: tuple[str, int], stop_at_us: int,
 
 
 def bench_plant(steps: int, peer_cmd: str | None, cpus: set[int] | None = None,
-                key_file: Path | None = None) -> float:
+                key_file: Path | None = None, cpu: dict[str, float] | None = None) -> float:
     """Control steps per second of ``serve --speed max`` (on ``cpus``) for ``steps`` steps;
-    with ``key_file``, the plant link signed with it."""
+    with ``key_file``, the plant link signed with it; ``cpu``: see :func:`trim_peer` (the
+    built-in peer only)."""
     duration = f"{steps * 0.01:.2f}"
     signing = ("--signing-key", str(key_file)) if key_file is not None else ()
     plant = Plant("--speed", "max", "--duration-s", duration, "--quiet", *signing, cpus=cpus)
@@ -245,7 +262,10 @@ def bench_plant(steps: int, peer_cmd: str | None, cpus: set[int] | None = None,
     sock.bind((HOST, 0))
     sock.settimeout(10.0)
     try:
-        n, t_first, t_last = trim_peer(sock, plant.addr, steps * 10_000, key_file=key_file)
+        n, t_first, t_last = trim_peer(sock, plant.addr, steps * 10_000, key_file=key_file,
+                                       cpu=cpu, plant_pid=plant.proc.pid)
+        if cpu is not None:
+            cpu["steps"] = n
     finally:
         sock.close()
     plant.wait()
@@ -261,9 +281,13 @@ def bench_signed(runs: int, steps: int, peer_cmd: str | None, cpus: set[int] | N
         key_file.write_text("bench lockstep signing passphrase\n")
         plain: list[float] = []
         signed: list[float] = []
+        cpu_plain: list[dict[str, float]] = []
+        cpu_signed: list[dict[str, float]] = []
         for _ in range(runs):
-            plain.append(bench_plant(steps, peer_cmd, cpus))
-            signed.append(bench_plant(steps, peer_cmd, cpus, key_file))
+            cpu_plain.append({})
+            plain.append(bench_plant(steps, peer_cmd, cpus, cpu=cpu_plain[-1]))
+            cpu_signed.append({})
+            signed.append(bench_plant(steps, peer_cmd, cpus, key_file, cpu=cpu_signed[-1]))
     ratios = [y / x for x, y in zip(plain, signed, strict=True)]
     who = "built-in trim peer" if peer_cmd is None else f"peer {peer_cmd!r}"
     print(f"(d) f16-sitl serve --speed max, {who}:\n"
@@ -273,6 +297,16 @@ def bench_signed(runs: int, steps: int, peer_cmd: str | None, cpus: set[int] | N
           f"(runs: {', '.join(f'{x:.0f}' for x in signed)})\n"
           f"    ratio signed/unsigned = {statistics.median(ratios):.2f}  (goal >= 0.9; pairs: "
           f"{', '.join(f'{r:.2f}' for r in ratios)})")
+    if peer_cmd is None:  # CPU per step (plant + peer): the cost, whatever the machine's load
+        def per_step(c: dict[str, float]) -> float:
+            return (c["plant_s"] + c["peer_s"]) / c["steps"] * 1e6
+
+        u = [per_step(c) for c in cpu_plain]
+        s = [per_step(c) for c in cpu_signed]
+        cr = [a / b for a, b in zip(u, s, strict=True)]
+        print(f"    CPU per step, plant + peer: unsigned {statistics.median(u):.0f} us, signed "
+              f"{statistics.median(s):.0f} us; ratio unsigned/signed = "
+              f"{statistics.median(cr):.2f} (pairs: {', '.join(f'{r:.2f}' for r in cr)})")
 
 
 def bench_jitter(seconds: float, cpus: set[int] | None = None) -> dict[str, float]:
