@@ -103,7 +103,8 @@ class LaunchConfig:
     start_timeout_s: float = 60.0
     """Wall time for a process to print its start-up line [s]."""
     step_timeout_s: float = 20.0
-    """Wall time allowed beyond the paced duration of each hold interval [s]."""
+    """Wall time allowed beyond the paced duration of each hold interval (at ``max``: its
+    duration at 1x) [s]."""
     ack_timeout_s: float = 5.0
     """Wall time to wait for one COMMAND_ACK [s]."""
     stop_timeout_s: float = 5.0
@@ -472,7 +473,9 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
         link = _Link(route("plant", plant_addr), route("autopilot", ap_addr), taps)
 
         def interval(t0: int, t1: int) -> float:
-            paced = 0.0 if math.isinf(speed) else (t1 - t0) * 1e-6 / speed
+            # at max speed the interval is allowed what it takes at 1x: a long flight on a
+            # loaded machine (300 s at ~1,000 steps/s) is slow, not stuck
+            paced = (t1 - t0) * 1e-6 / (1.0 if math.isinf(speed) else speed)
             return paced + cfg.step_timeout_s
 
         link.set_hold(0, cfg.start_timeout_s)
