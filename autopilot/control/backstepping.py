@@ -198,6 +198,39 @@ def x2d_function(c, ac, x1, theta, chi, x1d, x1d_dot, k1, ki, airspeed, rho, thr
 
 
 @njit(cache=True)
+def _first_step(f1, g1, x1, x2, x1d, x1d_dot, chi, chi_gate, k1, ki):
+    """Step 1 of both backstepping laws (Eqs. 1-9): x1_dot along the model, z1, the
+    integrators' rates and the virtual control x2d = G1^-1 (-K1 z1 - K_I chi - f1 + x1d_dot)."""
+    x1_dot = np.empty(3)
+    z1 = np.empty(3)
+    chi_dot = np.empty(3)
+    for i in range(3):
+        x1_dot[i] = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
+        z1[i] = x1[i] - x1d[i]
+        chi_dot[i] = chi_gate[i] * z1[i]
+    rhs = np.empty(3)
+    for i in range(3):
+        rhs[i] = -k1 * z1[i] - ki[i] * chi[i] - f1[i] + x1d_dot[i]
+    return x1_dot, z1, chi_dot, solve3(g1, rhs)
+
+
+@njit(cache=True)
+def _second_step(c, ac, x1, x2, z1, g1, x2d, x2d_dot, chi, k1, k2, ki, airspeed, rho, u0, d2):
+    """Step 2 of both backstepping laws (Eqs. 10-17 corrected): z2, the surfaces
+    u = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 - d2 + x2d_dot) and the Lyapunov values and rates."""
+    z2 = x2 - x2d
+    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
+    nu = np.empty(3)
+    for i in range(3):
+        g1tz1 = g1[0, i] * z1[0] + g1[1, i] * z1[1] + g1[2, i] * z1[2]
+        nu[i] = -k2 * z2[i] - g1tz1 - f2[i] - d2[i] + x2d_dot[i]
+    u = u0 + solve3(g2, nu)
+    v1, v2 = lyapunov_values(z1, z2, chi, ki)
+    v1_dot, v2_dot = lyapunov_design_rates(z1, z2, g1, k1, k2)
+    return u, z2, g2, f2, v1, v2, v1_dot, v2_dot
+
+
+@njit(cache=True)
 def backstepping_law(c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot, x1d_ddot, k1, k2, ki,
                      airspeed, rho, thrust, u0, bias, d2, fd_step):
     """The control law ``u = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 - d2 + x2d_dot)`` (Eq. 17
@@ -216,17 +249,7 @@ def backstepping_law(c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot, x1d_ddot
     ``x2_dot = F2 + g2 (u - u0) + d`` the designed ``V2_dot`` holds exactly when ``d2 = d``.
     """
     f1, g1 = design_x1(c, ac, x1[0], x1[1], x1[2], theta, airspeed, rho, thrust, u0, bias)
-    x1_dot = np.empty(3)
-    z1 = np.empty(3)
-    chi_dot = np.empty(3)
-    for i in range(3):
-        x1_dot[i] = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
-        z1[i] = x1[i] - x1d[i]
-        chi_dot[i] = chi_gate[i] * z1[i]
-    rhs = np.empty(3)
-    for i in range(3):
-        rhs[i] = -k1 * z1[i] - ki[i] * chi[i] - f1[i] + x1d_dot[i]
-    x2d = solve3(g1, rhs)
+    x1_dot, z1, chi_dot, x2d = _first_step(f1, g1, x1, x2, x1d, x1d_dot, chi, chi_gate, k1, ki)
     theta_dot = x2[1] * math.cos(x1[2]) - x2[2] * math.sin(x1[2])
 
     # x2d_dot: central difference of x2d along the model flow (V, rho, T, u0, bias frozen)
@@ -254,15 +277,8 @@ def backstepping_law(c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot, x1d_ddot
                          thrust, u0, bias)
     x2d_dot = (x2d_p - x2d_m) / (2.0 * h)
 
-    z2 = x2 - x2d
-    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
-    nu = np.empty(3)
-    for i in range(3):
-        g1tz1 = g1[0, i] * z1[0] + g1[1, i] * z1[1] + g1[2, i] * z1[2]
-        nu[i] = -k2 * z2[i] - g1tz1 - f2[i] - d2[i] + x2d_dot[i]
-    u = u0 + solve3(g2, nu)
-    v1, v2 = lyapunov_values(z1, z2, chi, ki)
-    v1_dot, v2_dot = lyapunov_design_rates(z1, z2, g1, k1, k2)
+    u, z2, g2, f2, v1, v2, v1_dot, v2_dot = _second_step(c, ac, x1, x2, z1, g1, x2d, x2d_dot,
+                                                         chi, k1, k2, ki, airspeed, rho, u0, d2)
     return u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot
 
 
@@ -378,17 +394,7 @@ def backstepping_law_vv(c, ac, x1, x2, gb, chi, chi_gate, x1d, x1d_dot, x1d_ddot
     """:func:`backstepping_law` with ``x1 = [alpha, beta, sigma]`` (velocity-vector roll row)
     and the gravity direction ``gb`` in place of (phi, theta); same returns."""
     f1, g1 = design_x1_vv(c, ac, x1[0], x1[1], gb, airspeed, rho, thrust, u0, bias)
-    x1_dot = np.empty(3)
-    z1 = np.empty(3)
-    chi_dot = np.empty(3)
-    for i in range(3):
-        x1_dot[i] = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
-        z1[i] = x1[i] - x1d[i]
-        chi_dot[i] = chi_gate[i] * z1[i]
-    rhs = np.empty(3)
-    for i in range(3):
-        rhs[i] = -k1 * z1[i] - ki[i] * chi[i] - f1[i] + x1d_dot[i]
-    x2d = solve3(g1, rhs)
+    x1_dot, z1, chi_dot, x2d = _first_step(f1, g1, x1, x2, x1d, x1d_dot, chi, chi_gate, k1, ki)
     # g_b_dot = -omega x g_b (the gravity direction seen from the rotating body)
     gb_dot = np.array((-(x2[1] * gb[2] - x2[2] * gb[1]), -(x2[2] * gb[0] - x2[0] * gb[2]),
                        -(x2[0] * gb[1] - x2[1] * gb[0])))
@@ -400,13 +406,6 @@ def backstepping_law_vv(c, ac, x1, x2, gb, chi, chi_gate, x1d, x1d_dot, x1d_ddot
     x2d_m = _x2d_vv(c, ac, xm, gb - h * gb_dot, chi - h * chi_dot, x1d - h * x1d_dot,
                     x1d_dot - h * x1d_ddot, k1, ki, airspeed, rho, thrust, u0, bias)
     x2d_dot = (x2d_p - x2d_m) / (2.0 * h)
-    z2 = x2 - x2d
-    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
-    nu = np.empty(3)
-    for i in range(3):
-        g1tz1 = g1[0, i] * z1[0] + g1[1, i] * z1[1] + g1[2, i] * z1[2]
-        nu[i] = -k2 * z2[i] - g1tz1 - f2[i] - d2[i] + x2d_dot[i]
-    u = u0 + solve3(g2, nu)
-    v1, v2 = lyapunov_values(z1, z2, chi, ki)
-    v1_dot, v2_dot = lyapunov_design_rates(z1, z2, g1, k1, k2)
+    u, z2, g2, f2, v1, v2, v1_dot, v2_dot = _second_step(c, ac, x1, x2, z1, g1, x2d, x2d_dot,
+                                                         chi, k1, k2, ki, airspeed, rho, u0, d2)
     return u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot
