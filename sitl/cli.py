@@ -76,12 +76,15 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         hold_at_s=0.0 if args.hold_at_start else None,
         record=args.log_csv is not None,
         session_id=args.session_id,
+        live_params=args.sim_params,
     )
     config = ServeConfig(listen=parse_address(args.listen, shift), server=server_config,
                          status_interval_s=args.status_interval_s, quiet=args.quiet,
                          log_csv=args.log_csv, log_binary=args.log_format == "f64")
     env = _environment(args)
     if args.plant == "jsbsim":
+        if args.sim_params:
+            raise ValueError("--sim-params: the JSBSim plant has no live SIM_* parameters")
         return _serve_jsbsim(args, config, server_config, env)
     plant = env.uncertainty.plant_config(_config(args)) if env is not None else _config(args)
     params = build_params(plant)
@@ -90,10 +93,11 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     x0, u0 = result.state.copy(), np.asarray(result.controls, dtype=float).copy()
     plant_advance(x0.copy(), u0, DEFAULT_PLANT_DT_S, 1, params)  # load the compiled code now
     running = None
-    if env is not None:
-        from sitl.environment import PlantEnvironment
+    if env is not None or args.sim_params:
+        from sitl.environment import Environment, PlantEnvironment
 
-        running = PlantEnvironment(env, params, server_config.plant_dt_s,
+        running = PlantEnvironment(env if env is not None else Environment(), params,
+                                   server_config.plant_dt_s,
                                    server_config.control_period_us * 1e-6,
                                    plant.geometry.span_m)
         x0 = running.initial_state(x0)
@@ -215,6 +219,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "random at start; the autopilot takes a new id for a new plant)")
     p_serve.add_argument("--status-interval-s", type=float, default=1.0,
                          help="status line period on stderr, wall time; 0 disables (1.0)")
+    p_serve.add_argument("--sim-params", action="store_true",
+                         help="answer the live SIM_WIND_SPD, SIM_WIND_DIR, SIM_WIND_Z and "
+                         "SIM_WIND_TURB parameters on the plant's component (sitl.simparams; "
+                         "through the autopilot's ground-station port) (off)")
     p_serve.add_argument("--hold-at-start", action="store_true",
                          help="start held at t = 0 (sim-time hold, MAV_CMD_USER_3 on the plant "
                          "socket moves or clears it; see sitl.server)")

@@ -331,9 +331,10 @@ class PlantEnvironment:
         turbulence_seq, sensor_seq = np.random.SeedSequence(d.seed).spawn(2)
         sky_config = d.sky_config()
         self.sky: Sky | None = None
+        self._span_m = span_m
+        self._turbulence_seed = int(turbulence_seq.generate_state(1)[0])
         if not sky_config.still:
-            self.sky = Sky(sky_config, plant_dt_s, span_m,
-                           int(turbulence_seq.generate_state(1)[0]))
+            self.sky = Sky(sky_config, plant_dt_s, span_m, self._turbulence_seed)
         periods = d.delay_s / control_period_s
         if abs(periods - round(periods)) > 1e-9:
             raise EnvironmentConfigError(f"disturbances.delay_s: {d.delay_s} s is not a whole "
@@ -410,6 +411,27 @@ class PlantEnvironment:
             x = pl.plant_advance(x, self.inputs(u), self._dt, 1, self.params)
             self._steps += 1
         return x
+
+    def set_air(self, wind: SteadyWind, turbulence: TurbulenceConfig | None) -> None:
+        """A live change (``sitl.simparams``): from the next step on, the steady wind is
+        ``wind`` and the turbulence ``turbulence``; gusts keep their progress. The running
+        Dryden process goes on when its configuration is unchanged; a new one starts from
+        the run's turbulence seed (reproducible). Still air again: no sky at all."""
+        old = self.sky
+        base = old.config if old is not None else SkyConfig()
+        config = replace(base, wind=wind, turbulence=turbulence)
+        if config.still:
+            self.sky = None
+            self._wind[:] = 0.0
+        elif old is not None and old.config.turbulence == turbulence:
+            old.config = config  # Sky.step reads the steady wind from its config
+        else:
+            sky = Sky(config, self._dt, self._span_m, self._turbulence_seed)
+            if old is not None:
+                sky.time_s = old.time_s
+                sky._gust_distance_m = old._gust_distance_m  # the gusts flown so far
+            self.sky = sky
+        self._first_air_taken = False
 
     def datagram(self, time_usec: int, x: np.ndarray, u: np.ndarray, seq: int, sysid: int,
                  compid: int, session_id: int = 0) -> bytes:

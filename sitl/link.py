@@ -42,6 +42,7 @@ from pymavlink.dialects.v20 import ardupilotmega as _dialect
 from autopilot import protocol
 from autopilot.protocol import wire as fp
 from autopilot.protocol.wire import LinkStats, Rejected, RejectReason
+from sitl.simparams import ParamRequest, param_request
 from sitl.units import RAD_TO_DEG
 
 __all__ = [
@@ -50,6 +51,7 @@ __all__ = [
     "ActuatorFrame",
     "CommandLong",
     "LinkStats",
+    "ParamRequest",
     "PlantFrame",
     "RejectReason",
     "Rejected",
@@ -226,6 +228,9 @@ class CommandLong:
 
 _ID_CONTROLS = fp.HIL_ACTUATOR_CONTROLS.msgid
 _ID_COMMAND_LONG = _dialect.MAVLINK_MSG_ID_COMMAND_LONG
+_ID_PARAMS = frozenset((_dialect.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+                        _dialect.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                        _dialect.MAVLINK_MSG_ID_PARAM_SET))
 _CH_TIME = 0  # wire-order indices into the HIL_ACTUATOR_CONTROLS payload tuple
 _CH0 = 2  # controls[0] follows time_usec and flags
 
@@ -236,7 +241,8 @@ class ActuatorDecoder:
     Surfaces are denormalised by the ``autopilot.protocol`` limits after clamping to -1..1,
     throttle is clamped to 0..1 (each clamped frame counted in ``stats.clamped``); a frame
     with NaN in a used channel is dropped (``stats.nan_dropped``). Every COMMAND_LONG of the
-    datagram, wherever it stands, becomes a :class:`CommandLong`. Bad CRC, truncated and
+    datagram, wherever it stands, becomes a :class:`CommandLong`, every parameter request a
+    :class:`ParamRequest` (``sitl.simparams``). Bad CRC, truncated and
     garbage bytes are dropped and counted; other messages are counted in ``stats.ignored``.
     """
 
@@ -245,12 +251,13 @@ class ActuatorDecoder:
         self._deframer = fp.Deframer(self.stats)
         self._mav: Any = None  # pymavlink decoder, made at the first COMMAND_LONG
 
-    def feed(self, datagram: bytes) -> list[ActuatorFrame | CommandLong | Rejected]:
+    def feed(self, datagram: bytes
+             ) -> list[ActuatorFrame | CommandLong | ParamRequest | Rejected]:
         """Decode one datagram into actuator frames, commands and rejection events, in
         datagram order (rejections of the deframer first)."""
         st = self.stats
         st.datagrams += 1
-        out: list[ActuatorFrame | CommandLong | Rejected] = []
+        out: list[ActuatorFrame | CommandLong | ParamRequest | Rejected] = []
         try:
             if not isinstance(datagram, bytes):
                 datagram = bytes(datagram)
@@ -261,6 +268,8 @@ class ActuatorDecoder:
                     out.append(self._actuators(values, sysid, compid))
                 elif msgid == _ID_COMMAND_LONG:
                     out.append(self._command(raw, sysid, compid))
+                elif msgid in _ID_PARAMS:
+                    out.append(self._param(raw))
                 else:
                     st.ignored += 1
         except Exception as exc:  # noqa: BLE001 - a decoder on a socket must not die
@@ -280,6 +289,17 @@ class ActuatorDecoder:
         return CommandLong(command=int(m.command), param1=float(m.param1),
                            target_system=int(m.target_system),
                            target_component=int(m.target_component), sysid=sysid, compid=compid)
+
+    def _param(self, raw: bytes) -> ParamRequest | Rejected:
+        if self._mav is None:
+            self._mav = _dialect.MAVLink(None)
+        try:
+            m = self._mav.decode(bytearray(raw))
+        except Exception as exc:  # noqa: BLE001 - pymavlink raises several types
+            self.stats.decode_errors += 1
+            return Rejected(RejectReason.DECODE_ERROR, f"parameter request: {exc}")
+        self.stats.delivered += 1
+        return param_request(m)
 
     def _actuators(self, c: tuple[Any, ...], sysid: int, compid: int) -> ActuatorFrame | Rejected:
         st = self.stats

@@ -88,6 +88,7 @@ from sitl.link import (
     ActuatorDecoder,
     ActuatorFrame,
     CommandLong,
+    ParamRequest,
     Rejected,
     RejectReason,
 )
@@ -97,6 +98,7 @@ from sitl.units import RAD_TO_DEG
 
 if TYPE_CHECKING:
     from sitl.environment import PlantEnvironment
+    from sitl.simparams import SimParamTable
 
 __all__ = [
     "Address",
@@ -196,6 +198,10 @@ class ServerConfig:
     session_id: int | None = None
     """Plant session id carried in every frame, 1 .. ``protocol.SESSION_ID_MAX``; None:
     drawn at random when the server is created (:func:`draw_session_id`)."""
+    live_params: bool = False
+    """Answer the ``SIM_*`` parameters (``sitl.simparams``) addressed to the plant and fly
+    their changes (needs an environment); the state log then always holds the wind
+    columns. False: parameter requests are ignored, as before."""
 
     def __post_init__(self) -> None:
         if not self.control_period_us > 0:
@@ -289,6 +295,18 @@ class PlantServer:
         self._params = params
         self._env = environment if environment is not None and environment.active else None
         """Wind, faults and sensor errors (``sitl.environment``); None: still air, ideal."""
+        self._environment = environment  # active or not: live parameters may wake it
+        self.sim_params: SimParamTable | None = None
+        """The live ``SIM_*`` parameters (``ServerConfig.live_params``); None: off."""
+        if config.live_params:
+            if environment is None or not hasattr(environment, "set_air"):
+                raise ValueError("live SIM_* parameters need the plant's environment "
+                                 "(sitl.environment.PlantEnvironment)")
+            from sitl.simparams import SimParamTable
+
+            sky = environment.sky
+            self.sim_params = (SimParamTable(sky.config.wind, sky.config.turbulence)
+                               if sky is not None else SimParamTable.still())
         self._dt = config.plant_dt_s
         self._substeps = config.substeps
         self._period_us = config.control_period_us
@@ -434,6 +452,9 @@ class PlantServer:
             if isinstance(ev, CommandLong):
                 if self._control(ev, addr, now):
                     actuator_frames += 1  # consumed: neither ignored nor a hello
+            elif isinstance(ev, ParamRequest):
+                if self._param_request(ev, addr):
+                    actuator_frames += 1  # consumed: neither ignored nor a hello
             elif isinstance(ev, ActuatorFrame):
                 actuator_frames += 1
                 if self._sent and not self.done and ev.time_usec == self.time_us:
@@ -499,6 +520,10 @@ class PlantServer:
                 f"hellos={c.hellos} peers={c.peers} slips={c.slips} timeouts={c.timeouts} "
                 f"rto_ms={self.republish_interval_s() * 1e3:.2f} "
                 f"session={self.session_id:06x}")
+        if self.sim_params is not None:
+            p = self.sim_params.counters
+            line += (f" sim_params={p.requests} sim_set={p.accepted} "
+                     f"sim_refused={p.refused} sim_unknown={p.unknown}")
         if final:
             line += f" mean_steps/s={self.mean_step_rate():.1f}"
         return line
@@ -521,7 +546,8 @@ class PlantServer:
             self._recorded_us = self.time_us
             # with a sky, the wind held over the step goes with the controls (u of
             # ``sitl.plant.N_INPUT``): the log then gives the air-relative outputs again
-            u = self.u if self._env is None else self._env.inputs(self.u)
+            env = self._env if self.sim_params is None else self._environment
+            u = self.u if env is None else env.inputs(self.u)
             self._released.append((self.time_us, self.x, u))
 
     def _on_hold(self) -> None:
@@ -553,6 +579,26 @@ class PlantServer:
             self._hold_client = addr
             self.set_hold(None if m.param1 < 0.0 else m.param1, now)
         return True
+
+    def _param_request(self, req: ParamRequest, addr: Address) -> bool:
+        """A parameter request: answered if live parameters are on and it is addressed to
+        the plant (True: consumed)."""
+        if (self.sim_params is None or req.target_system != self.config.sysid
+                or req.target_component != self.config.compid):
+            return False
+        for msg in self.sim_params.handle(req, self.time_us):
+            self._out.append((self._signed(msg.pack(self._mav)), addr))
+            self._mav.seq = (self._mav.seq + 1) & 0xFF
+        return True
+
+    def _take_param_change(self) -> None:
+        """At the step boundary: fly the air the live parameters changed to (from now)."""
+        assert self.sim_params is not None and self._environment is not None
+        change = self.sim_params.take_change()
+        if change is None:
+            return
+        self._environment.set_air(*change)
+        self._env = self._environment if self._environment.active else None
 
     def _encode(self) -> bytes:
         try:
@@ -652,6 +698,8 @@ class PlantServer:
             self._measure_rtt(now - self._sent_at)
         c.accepted += 1
         u = np.array((f.throttle, f.elevator_rad, f.aileron_rad, f.rudder_rad))
+        if self.sim_params is not None and self.sim_params.pending:
+            self._take_param_change()
         if self._env is not None:
             x = self._env.advance(self.x, u, self._substeps)
         else:

@@ -164,6 +164,7 @@ class AutopilotNode:
         """Plant sessions flown (1 after the first frame; +1 per new plant process)."""
         self._session: int | None = None  # session id of the plant being flown
         self._last_usec: int | None = None  # time_usec of the last flown (or primed) frame
+        self._plant_addr: Addr | None = None  # where plant frames come from
 
     # --- views ------------------------------------------------------------------------
     @property
@@ -190,11 +191,15 @@ class AutopilotNode:
         try:
             for ev in self.decoder.feed(datagram):
                 if isinstance(ev, NavState):
+                    self._plant_addr = addr
                     self._frame(ev, addr, wall_time_s)
                 elif isinstance(ev, Rejected):
                     self.plant_rejected += 1
                 elif isinstance(ev, OtherMessage):
-                    self.plant_ignored += 1
+                    # the plant's answer to a routed request goes to the station that asked
+                    if not self.gcs.from_plant(ev.msg, ev.sysid, ev.compid,
+                                              ev.msg.get_seq()):
+                        self.plant_ignored += 1
         except Exception:  # noqa: BLE001 - the socket loop must not die
             self.step_errors += 1
         self._publish_status()
@@ -204,10 +209,12 @@ class AutopilotNode:
         if not (self.config.record and len(datagram) >= 10 and datagram[0] == 0xFD
                 and int.from_bytes(datagram[7:10], "little") in _COMMAND_MSGIDS):
             self.gcs.feed(datagram, addr, self.sim_time_s, wall_time_s)
+            self._route_to_plant()
             return
         before = self.core.targets
         self.gcs.handled_commands.clear()
         self.gcs.feed(datagram, addr, self.sim_time_s, wall_time_s)
+        self._route_to_plant()
         usec = self._last_reply[0] if self._last_reply is not None else 0
         self._command_records.append(CommandRecord(usec, before, self.core.targets,
                                                    tuple(self.gcs.handled_commands)))
@@ -233,6 +240,13 @@ class AutopilotNode:
         except Exception:  # noqa: BLE001
             self.step_errors += 1
         self.gcs.tick(wall_time_s, unix_time_s)
+
+    def _route_to_plant(self) -> None:
+        """Ground-station messages addressed to the plant's component, out on the plant
+        link (``autopilot.mavlink.gcs.routing``)."""
+        for data in self.gcs.take_for_plant():
+            addr = self._plant_addr if self._plant_addr is not None else self.config.sim_addr
+            self._out.append((self._signed(data), addr))
 
     def _signed(self, datagram: bytes) -> bytes:
         return datagram if self.plant_signer is None else self.plant_signer.sign(datagram)

@@ -7,7 +7,8 @@
 - ``params``: the parameter protocol;
 - ``streams``: telemetry streams and their intervals;
 - ``manual``: setpoint streams (MANUAL_CONTROL, SET_ATTITUDE_TARGET, ...) and the failsafe;
-- ``missions``: the mission protocol and flying the mission.
+- ``missions``: the mission protocol and flying the mission;
+- ``routing``: messages addressed to the plant's component, to the plant link and back.
 """
 
 from __future__ import annotations

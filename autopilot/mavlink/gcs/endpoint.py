@@ -29,9 +29,11 @@ Signing (``signer`` keyed, ``f16-autopilot --signing-key``): every frame is judg
 
 The jobs live in their own modules, mixins over :class:`autopilot.mavlink.gcs.base.EndpointBase`
 (the shared state and the output queue): ``commands`` (the command table), ``params``,
-``streams`` (telemetry), ``manual`` (setpoint streams and the MANUAL_CONTROL failsafe) and
-``missions``. This module holds the inputs: :meth:`GcsEndpoint.feed` (deframing, peers, the
-one target check of every message, dispatch), :meth:`GcsEndpoint.tick` and the node's hooks.
+``streams`` (telemetry), ``manual`` (setpoint streams and the MANUAL_CONTROL failsafe),
+``missions`` and ``routing`` (messages addressed to the plant's component go to the plant
+link, its answers back). This module holds the inputs: :meth:`GcsEndpoint.feed` (deframing,
+peers, the one target check of every message, dispatch), :meth:`GcsEndpoint.tick` and the
+node's hooks.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from autopilot.mavlink.gcs.failsafe import GcsLossMixin
 from autopilot.mavlink.gcs.manual import ManualMixin
 from autopilot.mavlink.gcs.missions import MissionsMixin
 from autopilot.mavlink.gcs.params import ParamsMixin
+from autopilot.mavlink.gcs.routing import RoutingMixin
 from autopilot.mavlink.gcs.signing import SigningMixin
 from autopilot.mavlink.gcs.streams import StreamsMixin
 from autopilot.nav import NavState
@@ -69,7 +72,7 @@ ignored."""
 
 
 class GcsEndpoint(CommandsMixin, ParamsMixin, StreamsMixin, ManualMixin, MissionsMixin,
-                  SigningMixin, GcsLossMixin):
+                  SigningMixin, GcsLossMixin, RoutingMixin):
     """The ground-station side of the autopilot (see the module docstring).
 
     ``signer``: MAVLink 2 signing of this link (:class:`LinkSigner`; None or an unkeyed one:
@@ -84,6 +87,7 @@ class GcsEndpoint(CommandsMixin, ParamsMixin, StreamsMixin, ManualMixin, Mission
         self._decoder = _apm.MAVLink(None, 0, 0)
         self.signer.configure(self._decoder)
         self._next_heartbeat = -math.inf
+        self._routing_init()
         # bounded: only a recording node drains it (per datagram)
         self.handled_commands: deque[tuple[int, bool]] = deque(maxlen=_MAX_MESSAGES_PER_DATAGRAM)
         self.commands_repeated = 0
@@ -151,7 +155,7 @@ class GcsEndpoint(CommandsMixin, ParamsMixin, StreamsMixin, ManualMixin, Mission
                     return
                 peer = self._peers[addr] = self._new_peer(addr, configured=False)
             peer.last_heard_wall = wall_time_s
-            for _id, sysid, compid, _seq, values, raw in frames[:_MAX_MESSAGES_PER_DATAGRAM]:
+            for _id, sysid, compid, seq, values, raw in frames[:_MAX_MESSAGES_PER_DATAGRAM]:
                 if values is not None:  # a hot plant message: not ground-station traffic
                     self.ignored += 1
                     continue
@@ -170,6 +174,8 @@ class GcsEndpoint(CommandsMixin, ParamsMixin, StreamsMixin, ManualMixin, Mission
                 kind = msg.get_type()
                 if kind in _NOTHING_TO_DO:
                     continue
+                if self._route_to_plant(peer, msg, sysid, compid, seq):
+                    continue  # addressed to the plant's component (``routing``)
                 handler = self._handlers.get(kind)
                 if handler is None or not self._addressed_to_us(kind, msg):
                     self.ignored += 1
