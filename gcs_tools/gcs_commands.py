@@ -6,7 +6,7 @@
 - live (all take ``--connect ENDPOINT``, default ``udpin:0.0.0.0:14550``, and
   ``--timeout-s``): ``status [--once]``, ``mode NAME``, ``altitude M [--rate M_S]``,
   ``speed M_S``, ``attitude [--alpha DEG] [--beta DEG] [--roll DEG]``, ``nz G [--roll DEG]``,
-  ``heading DEG``, ``param list|get NAME|set NAME VALUE``;
+  ``heading DEG``, ``param list|get NAME|set NAME VALUE [--component COMPID]``;
 - files: ``replay FILE.rrd [--dry-run]``, ``convert FILE.tlog --out FILE.rrd``,
   ``snapshot FILE.rrd --out FILE.png``.
 
@@ -163,6 +163,11 @@ def _heading(args: argparse.Namespace) -> int:
 
 def _param(args: argparse.Namespace) -> int:
     async def body(c: Any) -> int:
+        if args.component is not None:
+            # another component of the vehicle's system (the plant's SIM_* parameters: the
+            # autopilot routes by target component, autopilot.mavlink.gcs.routing); its
+            # answers are then the only ones taken
+            c.proto.target = (c.proto.target[0], args.component)
         if args.action == "list":
             for name, value in (await c.param_list()).items():
                 print(f"{name:<16} {value:g}")
@@ -172,6 +177,10 @@ def _param(args: argparse.Namespace) -> int:
             print(f"{args.name.upper()} = {await c.param_set(args.name, args.value):g}")
         return EXIT_OK
 
+    if args.component is not None and not 1 <= args.component <= 255:
+        print(f"f16-gcs param: --component must be 1..255, got {args.component}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     if args.action in ("get", "set") and args.name is None:
         print(f"f16-gcs param {args.action}: NAME is required", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -305,6 +314,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("action", choices=("list", "get", "set"))
     p.add_argument("name", nargs="?", default=None, help="parameter name (get, set)")
     p.add_argument("value", nargs="?", type=float, default=None, help="new value (set)")
+    p.add_argument("--component", type=int, default=None, metavar="COMPID",
+                   help="talk to this component of the vehicle's system instead of the "
+                   "autopilot, through it: 51 is the plant (f16-sitl serve --sim-params: "
+                   "SIM_WIND_SPD, SIM_WIND_DIR, SIM_WIND_Z, SIM_WIND_TURB)")
     p.set_defaults(func=_param)
 
     p = sub.add_parser("replay", help="open a recording in the Rerun viewer",

@@ -5,9 +5,9 @@ Sans-IO first: the table's validation, the plant server answering and flying a c
 the next control-period boundary (and staying byte-identical while every value is 0), the
 ground-station endpoint forwarding by target system and component. Then real processes on
 127.0.0.1: ``f16-sitl serve --sim-params`` and ``f16-autopilot``; a pymavlink ground station
-on the autopilot's port sets SIM_WIND_SPD on the plant's component, reads it back, is refused
-NaN and out-of-range values with a reason, and the plant's state log holds the wind from the
-sample the plant named on.
+and ``f16-gcs param --component 51`` on the autopilot's ports set SIM_WIND_SPD on the
+plant's component, read it back, are refused NaN and out-of-range values with a reason, and
+the plant's state log holds the wind from the sample the plant named on.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import csv
 import math
 import re
 import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -172,10 +173,22 @@ def test_endpoint_routes_by_target_component_and_answers_the_asker():
 
 
 # --- real processes ----------------------------------------------------------------------
-def _wait_param(st: Station, value: float | None = None):
+def _wait_param(st: Station, value: float | None = None, timeout_s: float = 30.0):
+    # timeout_s: a liveness bound (wall clock) for a loaded machine, not a measurement
     return st.wait("PARAM_VALUE", lambda m: m.get_srcComponent() == PLANT[1]
                    and m.param_id == "SIM_WIND_SPD"
-                   and (value is None or m.param_value == value), timeout=30.0)
+                   and (value is None or m.param_value == value), timeout=timeout_s)
+
+
+def _read_plant_wind(st: Station) -> float:
+    """SIM_WIND_SPD read through the autopilot (asked again if an answer was lost: UDP)."""
+    for _attempt in range(3):
+        st.send(mav.MAVLink_param_request_read_message(*PLANT, b"SIM_WIND_SPD", -1))
+        try:
+            return float(_wait_param(st, timeout_s=10.0).param_value)
+        except AssertionError:
+            continue
+    raise AssertionError("no SIM_WIND_SPD from the plant")
 
 
 def test_set_the_plant_wind_through_the_autopilot(tmp_path: Path):
@@ -187,7 +200,7 @@ def test_set_the_plant_wind_through_the_autopilot(tmp_path: Path):
     st = Station()
     try:
         plant_port = int(plant.wait_line(LISTENING.pattern).group(2))
-        ap, _ = start_autopilot("--sim", f"127.0.0.1:{plant_port}",
+        ap, ap_port = start_autopilot("--sim", f"127.0.0.1:{plant_port}",
                                 "--gcs", f"127.0.0.1:{st.port}")
         st.wait("HEARTBEAT", timeout=30.0)
         st.wait("ATTITUDE", timeout=30.0)  # flying
@@ -196,15 +209,21 @@ def test_set_the_plant_wind_through_the_autopilot(tmp_path: Path):
         assert _wait_param(st, 15.0).param_value == 15.0
         text = st.wait("STATUSTEXT", lambda m: m.text.startswith("SIM_WIND_SPD=15"))
         t_change_us = round(float(re.search(r"t=([\d.]+)s", text.text).group(1)) * 1e6)
-        st.send(mav.MAVLink_param_request_read_message(*PLANT, b"SIM_WIND_SPD", -1))
-        assert _wait_param(st).param_value == 15.0, "read back"
-        for bad in (math.nan, 500.0):
-            st.send(mav.MAVLink_param_set_message(*PLANT, b"SIM_WIND_SPD", bad,
-                                                  mav.MAV_PARAM_TYPE_REAL32))
-            reason = st.wait("STATUSTEXT", lambda m: m.text.startswith("SIM_WIND_SPD refused"))
-            assert ("nan" in reason.text) if math.isnan(bad) else ("0..100" in reason.text)
-        st.send(mav.MAVLink_param_request_read_message(*PLANT, b"SIM_WIND_SPD", -1))
-        assert _wait_param(st).param_value == 15.0, "the refused values changed nothing"
+        st.send(mav.MAVLink_param_set_message(*PLANT, b"SIM_WIND_SPD", 500.0,
+                                              mav.MAV_PARAM_TYPE_REAL32))
+        reason = st.wait("STATUSTEXT", lambda m: m.text.startswith("SIM_WIND_SPD refused"))
+        assert "500 not in 0..100 m/s" in reason.text
+        # f16-gcs param on the plant's component, through the autopilot's port
+        gcs = [PY, "-m", "gcs_tools.cli", "param", "--connect", f"udpout:127.0.0.1:{ap_port}",
+               "--component", str(PLANT[1])]
+        got = subprocess.run([*gcs, "get", "SIM_WIND_SPD"], capture_output=True, text=True,
+                             timeout=60)
+        assert (got.returncode, got.stdout.strip()) == (0, "15"), got.stderr
+        bad = subprocess.run([*gcs, "set", "SIM_WIND_SPD", "nan"], capture_output=True,
+                             text=True, timeout=60)
+        assert bad.returncode == 1 and "refused: SIM_WIND_SPD refused: nan" in bad.stderr
+        st.collect(1.0)  # the telemetry queued while f16-gcs ran: room for the answer
+        assert _read_plant_wind(st) == 15.0, "the refused values changed nothing"
         # the autopilot's own parameters are still its own
         st.send(mav.MAVLink_param_request_read_message(1, 1, b"BS_K1", -1))
         own = st.wait("PARAM_VALUE", lambda m: m.param_id == "BS_K1", timeout=30.0)
