@@ -257,6 +257,19 @@ class AutopilotCore:
         return self._last_nav
 
     # --- lifecycle -------------------------------------------------------------------
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the control kernels now, on a synthetic
+        level-flight frame, leaving the core untouched: a process calls it before it
+        listens, so the first frame is not answered after a compilation pause while the
+        sockets' buffers overflow (a cold compile takes tens of seconds)."""
+        a = np.zeros(law.N_N)
+        a[law.N_ALPHA], a[law.N_V], a[law.N_THETA] = 0.05, 200.0, 0.05
+        a[law.N_ALT], a[law.N_FZ], a[law.N_THR], a[law.N_POWER] = 3000.0, -9.8, 0.3, 30.0
+        mem = law.reset_memory(self._p, self._coef, self._ac, self._eng, a)
+        law.enter_mode(self._p, self._coef, self._ac, self._eng, mem, a)
+        law.control_step(self._p, self._coef, self._ac, self._eng, mem, a, self._tgt,
+                         self._params.dt_s)
+
     def reset(self, nav: NavState, mode: CustomMode = CustomMode.ATTITUDE) -> None:
         """Start afresh at the state ``nav`` in ``mode``: every reference from the state
         (the present airspeed is the speed target until one is commanded)."""

@@ -24,6 +24,19 @@ from numba import njit
 
 from autopilot.control.backstepping import velocity_bank
 from autopilot.control.outer import wrap_pi
+from autopilot.control.param_layout import P_KI_ALPHA, P_ROLL_VV_ALPHA_RAD, P_ROLL_VV_THETA_RAD
+from autopilot.control.vectors import (
+    M_CHI,
+    M_PHI,
+    M_SIGMA,
+    M_VV,
+    MODE_ATTITUDE,
+    MODE_PILOT,
+    N_ALPHA,
+    N_PHI,
+    N_THETA,
+    T_MODE,
+)
 
 VV_SIGMA_LIMIT_RAD = 1.0e3
 """sigma, the roll about the velocity vector, has no magnitude limit (a stand-in bound)."""
@@ -87,3 +100,32 @@ def inversion_tau_s(tau, qbar_ref, qbar):
     if qbar >= qbar_ref:
         return tau
     return tau * qbar_ref / max(qbar, 1.0)
+
+
+@njit(cache=True)
+def roll_axis(P, mem, nav, tgt, alpha_gate):
+    """Step 3a of the control step (:mod:`autopilot.control.law`): the roll axis
+    (:func:`velocity_vector_axis`);
+    sigma restarts at 0 when it comes on. Returns ``(vv, switched)``; updates ``mem``."""
+    mode = int(tgt[T_MODE])
+    was = mem[M_VV] > 0.5
+    vv = velocity_vector_axis(was, mode == MODE_PILOT or mode == MODE_ATTITUDE,
+                              max(nav[N_ALPHA], alpha_gate), nav[N_THETA], nav[N_PHI],
+                              P[P_ROLL_VV_ALPHA_RAD], P[P_ROLL_VV_THETA_RAD])
+    mem[M_VV] = 1.0 if vv else 0.0
+    if vv and not was:
+        mem[M_SIGMA] = 0.0
+    return vv, vv != was
+
+
+@njit(cache=True)
+def switch_roll_axis(P, mem, nav, vv, f1, g1, x2):
+    """Bumpless re-initialisation of the roll prefilter at a switch of the roll axis: at the
+    state (sigma = 0 or the Euler roll) with the rate that makes z2 = 0, as on a mode entry."""
+    chi_term = P[P_KI_ALPHA + 2] * mem[M_CHI + 2]
+    rate = f1[2] + g1[2, 0] * x2[0] + g1[2, 1] * x2[1] + g1[2, 2] * x2[2]
+    if vv:
+        mem[M_PHI] = mem[M_SIGMA]
+    else:
+        mem[M_PHI] = nav[N_PHI]
+    mem[M_PHI + 1] = rate + chi_term

@@ -59,8 +59,9 @@ from autopilot.control.backstepping import (
 from autopilot.control.envelope import (
     VV_SIGMA_LIMIT_RAD,
     inversion_tau_s,
+    roll_axis,
     sigma_command,
-    velocity_vector_axis,
+    switch_roll_axis,
 )
 from autopilot.control.lqr import lqr_law, lqr_schedule
 from autopilot.control.lyapunov import lyapunov_model_rates, lyapunov_values
@@ -124,9 +125,7 @@ from autopilot.control.param_layout import (
     P_PREFILTER_SUBSTEPS,
     P_ROLL_MAX_RAD,
     P_ROLL_VV_ACC_MAX_RAD_S2,
-    P_ROLL_VV_ALPHA_RAD,
     P_ROLL_VV_RATE_MAX_RAD_S,
-    P_ROLL_VV_THETA_RAD,
     P_SPEED_BOOST_MIN_MPS,
     P_SPEED_OMEGA,
     P_SPEED_THRUST_SHARE,
@@ -565,34 +564,6 @@ def _alpha_for_gate(P, c, ac, mem, nav, tgt, rho, bias, alpha_cmd):
 
 
 @njit(cache=True)
-def _roll_axis(P, mem, nav, tgt, alpha_gate):
-    """Step 3a: the roll axis (:func:`autopilot.control.envelope.velocity_vector_axis`);
-    sigma restarts at 0 when it comes on. Returns ``(vv, switched)``; updates ``mem``."""
-    mode = int(tgt[T_MODE])
-    was = mem[M_VV] > 0.5
-    vv = velocity_vector_axis(was, mode == MODE_PILOT or mode == MODE_ATTITUDE,
-                              max(nav[N_ALPHA], alpha_gate), nav[N_THETA], nav[N_PHI],
-                              P[P_ROLL_VV_ALPHA_RAD], P[P_ROLL_VV_THETA_RAD])
-    mem[M_VV] = 1.0 if vv else 0.0
-    if vv and not was:
-        mem[M_SIGMA] = 0.0
-    return vv, vv != was
-
-
-@njit(cache=True)
-def _switch_roll_axis(P, mem, nav, vv, f1, g1, x2):
-    """Bumpless re-initialisation of the roll prefilter at a switch of the roll axis: at the
-    state (sigma = 0 or the Euler roll) with the rate that makes z2 = 0, as on a mode entry."""
-    chi_term = P[P_KI_ALPHA + 2] * mem[M_CHI + 2]
-    rate = f1[2] + g1[2, 0] * x2[0] + g1[2, 1] * x2[1] + g1[2, 2] * x2[2]
-    if vv:
-        mem[M_PHI] = mem[M_SIGMA]
-    else:
-        mem[M_PHI] = nav[N_PHI]
-    mem[M_PHI + 1] = rate + chi_term
-
-
-@njit(cache=True)
 def _integrator_gates(P, mem, x1, x1d):
     """Step 5a: 1 on axes whose error is inside the integration zone and whose surface was
     not saturated at the last step, 0 (frozen) otherwise."""
@@ -716,7 +687,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     out[O_ALPHA_CMD] = alpha_cmd
     law_id = _selected_law(P)
     if law_id == LAW_BACKSTEPPING:
-        vv, switched = _roll_axis(P, mem, nav, tgt, _alpha_for_gate(P, c, ac, mem, nav, tgt,
+        vv, switched = roll_axis(P, mem, nav, tgt, _alpha_for_gate(P, c, ac, mem, nav, tgt,
                                                                    rho, bias, alpha_cmd))
     else:  # the baselines fly the paper's Euler roll axis
         vv, switched = False, mem[M_VV] > 0.5
@@ -733,7 +704,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     else:
         f1, g1 = design_x1(c, ac, alpha, beta, phi, theta, v, rho, thrust, u0, bias)
     if switched:
-        _switch_roll_axis(P, mem, nav, vv, f1, g1, x2)
+        switch_roll_axis(P, mem, nav, vv, f1, g1, x2)
     _, g2 = design_x2(c, ac, alpha, beta, p, q, r, v, rho, u0)
     hedge = _hedge(P, mem, u0, g1, g2)
     x1d, x1d_dot, x1d_ddot = _x1_references(P, mem, nav, dt, nsub,
