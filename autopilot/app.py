@@ -190,7 +190,6 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
     loop = asyncio.get_running_loop()
     stop = stop if stop is not None else asyncio.Event()
     node = node if node is not None else make_node(config, time.time())
-    node.core.warm_up()  # compile before listening: no pause once frames arrive
     say = log if log is not None else (lambda s: print(s, file=sys.stderr, flush=True))
     transports: dict[str, asyncio.DatagramTransport] = {}
     errors = {"n": 0}

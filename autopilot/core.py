@@ -259,9 +259,11 @@ class AutopilotCore:
     # --- lifecycle -------------------------------------------------------------------
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) the control kernels now, on a synthetic
-        level-flight frame, leaving the core untouched: a process calls it before it
-        listens, so the first frame is not answered after a compilation pause while the
-        sockets' buffers overflow (a cold compile takes tens of seconds)."""
+        level-flight frame, leaving the core untouched (the soak harness runs it in a
+        process of its own before it starts the autopilot, so a cold cache cannot stall the
+        first frames while garbage fills the sockets; a cold compile takes tens of
+        seconds). Not called by the autopilot process itself: doing so there made a
+        signed DO_SET_MODE go unanswered in tests/test_signing_process.py, not explained."""
         a = np.zeros(law.N_N)
         a[law.N_ALPHA], a[law.N_V], a[law.N_THETA] = 0.05, 200.0, 0.05
         a[law.N_ALT], a[law.N_FZ], a[law.N_THR], a[law.N_POWER] = 3000.0, -9.8, 0.3, 30.0

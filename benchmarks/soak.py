@@ -334,7 +334,12 @@ def _send_garbage(cfg: SoakConfig, targets: dict[str, tuple[str, int]], run: _Ru
 
 
 def _start(cfg: SoakConfig, run: _Run) -> dict[str, tuple[str, int]]:
-    """Start the four processes; the addresses garbage goes to."""
+    """Start the four processes; the addresses garbage goes to. The control kernels are
+    compiled into numba's cache first (a process of its own), so a cold cache cannot stall
+    the autopilot's first frames while the garbage fills its sockets."""
+    subprocess.run([sys.executable, "-c", "from autopilot.control.params import ControlParams; "
+                    "from autopilot.core import AutopilotCore; "
+                    "AutopilotCore(ControlParams()).warm_up()"], check=True, cwd=ROOT)
     gcs0, port0 = _station(f"udpin:{HOST}:0", 0, cfg)
     run.procs["gcs0"] = gcs0
     run.ports["gcs0"] = port0
