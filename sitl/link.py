@@ -277,29 +277,29 @@ class ActuatorDecoder:
             out.append(Rejected(RejectReason.INTERNAL_ERROR, repr(exc)))
         return out
 
-    def _command(self, raw: bytes, sysid: int, compid: int) -> CommandLong | Rejected:
+    def _decode(self, raw: bytes, what: str) -> Any:
+        """pymavlink's decode of one frame (a ``Rejected`` naming ``what`` if it fails)."""
         if self._mav is None:
             self._mav = _dialect.MAVLink(None)
         try:
             m = self._mav.decode(bytearray(raw))
         except Exception as exc:  # noqa: BLE001 - pymavlink raises several types
             self.stats.decode_errors += 1
-            return Rejected(RejectReason.DECODE_ERROR, f"COMMAND_LONG: {exc}")
+            return Rejected(RejectReason.DECODE_ERROR, f"{what}: {exc}")
         self.stats.delivered += 1
+        return m
+
+    def _command(self, raw: bytes, sysid: int, compid: int) -> CommandLong | Rejected:
+        m = self._decode(raw, "COMMAND_LONG")
+        if isinstance(m, Rejected):
+            return m
         return CommandLong(command=int(m.command), param1=float(m.param1),
                            target_system=int(m.target_system),
                            target_component=int(m.target_component), sysid=sysid, compid=compid)
 
     def _param(self, raw: bytes) -> ParamRequest | Rejected:
-        if self._mav is None:
-            self._mav = _dialect.MAVLink(None)
-        try:
-            m = self._mav.decode(bytearray(raw))
-        except Exception as exc:  # noqa: BLE001 - pymavlink raises several types
-            self.stats.decode_errors += 1
-            return Rejected(RejectReason.DECODE_ERROR, f"parameter request: {exc}")
-        self.stats.delivered += 1
-        return param_request(m)
+        m = self._decode(raw, "parameter request")
+        return m if isinstance(m, Rejected) else param_request(m)
 
     def _actuators(self, c: tuple[Any, ...], sysid: int, compid: int) -> ActuatorFrame | Rejected:
         st = self.stats
