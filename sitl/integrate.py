@@ -71,6 +71,35 @@ def make_rk4_into(f_into: Any) -> Any:
     return steps
 
 
+def make_rk4_in_place(f_into: Any) -> Any:
+    """Compiled ``steps(t, x, u, dt, n, params, work)``: ``make_rk4_into``'s steps advancing
+    ``x`` itself, with the caller's work vectors ``work`` (5 rows of ``x.size``), so a
+    loop that integrates every period allocates nothing. The arithmetic is the same, operation
+    for operation: the same state comes out bit for bit."""
+
+    @nb.njit(cache=True)
+    def steps(t, x, u, dt, n, params, work):
+        m = x.size
+        k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
+        h = 0.5 * dt
+        for i in range(n):
+            ti = t + i * dt
+            f_into(ti, x, u, params, k1)
+            for j in range(m):
+                tmp[j] = x[j] + h * k1[j]
+            f_into(ti + h, tmp, u, params, k2)
+            for j in range(m):
+                tmp[j] = x[j] + h * k2[j]
+            f_into(ti + h, tmp, u, params, k3)
+            for j in range(m):
+                tmp[j] = x[j] + dt * k3[j]
+            f_into(ti + dt, tmp, u, params, k4)
+            for j in range(m):
+                x[j] = x[j] + (dt / 6.0) * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+
+    return steps
+
+
 def rk4_step_py(
     f: Callable[[float, np.ndarray, np.ndarray, Any], np.ndarray],
     t: float,

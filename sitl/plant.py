@@ -19,7 +19,7 @@ from sitl.aero.lofi import load_lofi_tables, lofi_coefficients
 from sitl.atmosphere import air_data
 from sitl.engine import load_engine_tables, power_rate, tgear, thrust_lbf
 from sitl.eom import dcm_nb, euler_from_quat, rigid_body_derivatives
-from sitl.integrate import make_rk4_into
+from sitl.integrate import make_rk4_in_place, make_rk4_into
 from sitl.mass import Geometry, MassProperties
 from sitl.state import N_STATE
 from sitl.units import DEG_TO_RAD, FT_TO_M, G0_MPS2, LBF_TO_N, M_TO_FT, RAD_TO_DEG
@@ -305,12 +305,20 @@ def check_inputs(x: np.ndarray, u: np.ndarray) -> None:
 
 
 plant_rk4_steps = make_rk4_into(plant_xdot_into)
+plant_rk4_steps_in_place = make_rk4_in_place(plant_xdot_into)
 
 
 @nb.njit(cache=True)
 def plant_advance(x, u, dt, n_steps, params):
     """``n_steps`` RK4 steps of the plant with ``u`` held (zero-order hold); new state."""
     return plant_rk4_steps(0.0, x, u, dt, n_steps, params)
+
+
+@nb.njit(cache=True)
+def plant_advance_in_place(x, u, dt, n_steps, params, work):
+    """:func:`plant_advance` of ``x`` in place, with work vectors ``work`` (5 rows of
+    ``N_STATE``): the same new state, bit for bit, without allocating."""
+    plant_rk4_steps_in_place(0.0, x, u, dt, n_steps, params, work)
 
 
 @nb.njit(cache=True, parallel=True)

@@ -215,11 +215,11 @@ def _first_step(f1, g1, x1, x2, x1d, x1d_dot, chi, chi_gate, k1, ki):
 
 
 @njit(cache=True)
-def _second_step(c, ac, x1, x2, z1, g1, x2d, x2d_dot, chi, k1, k2, ki, airspeed, rho, u0, d2):
+def _second_step(f2, g2, x2, z1, g1, x2d, x2d_dot, chi, k1, k2, ki, u0, d2):
     """Step 2 of both backstepping laws (Eqs. 10-17 corrected): z2, the surfaces
-    u = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 - d2 + x2d_dot) and the Lyapunov values and rates."""
+    u = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 - d2 + x2d_dot) and the Lyapunov values and rates;
+    ``f2``, ``g2`` are :func:`design_x2` at the state and ``u0``."""
     z2 = x2 - x2d
-    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
     nu = np.empty(3)
     for i in range(3):
         g1tz1 = g1[0, i] * z1[0] + g1[1, i] * z1[1] + g1[2, i] * z1[2]
@@ -227,7 +227,7 @@ def _second_step(c, ac, x1, x2, z1, g1, x2d, x2d_dot, chi, k1, k2, ki, airspeed,
     u = u0 + solve3(g2, nu)
     v1, v2 = lyapunov_values(z1, z2, chi, ki)
     v1_dot, v2_dot = lyapunov_design_rates(z1, z2, g1, k1, k2)
-    return u, z2, g2, f2, v1, v2, v1_dot, v2_dot
+    return u, z2, v1, v2, v1_dot, v2_dot
 
 
 @njit(cache=True)
@@ -249,36 +249,49 @@ def backstepping_law(c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot, x1d_ddot
     ``x2_dot = F2 + g2 (u - u0) + d`` the designed ``V2_dot`` holds exactly when ``d2 = d``.
     """
     f1, g1 = design_x1(c, ac, x1[0], x1[1], x1[2], theta, airspeed, rho, thrust, u0, bias)
+    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
+    return backstepping_law_from(f1, g1, f2, g2, c, ac, x1, x2, theta, chi, chi_gate, x1d,
+                                 x1d_dot, x1d_ddot, k1, k2, ki, airspeed, rho, thrust, u0,
+                                 bias, d2, fd_step)
+
+
+@njit(cache=True)
+def backstepping_law_from(f1, g1, f2, g2, c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot,
+                          x1d_ddot, k1, k2, ki, airspeed, rho, thrust, u0, bias, d2, fd_step):
+    """:func:`backstepping_law` given its design model at the state: ``f1, g1 =
+    design_x1(...)`` and ``f2, g2 = design_x2(...)`` of the same arguments (a caller that
+    has them already does not evaluate them twice); same returns."""
     x1_dot, z1, chi_dot, x2d = _first_step(f1, g1, x1, x2, x1d, x1d_dot, chi, chi_gate, k1, ki)
     theta_dot = x2[1] * math.cos(x1[2]) - x2[2] * math.sin(x1[2])
 
-    # x2d_dot: central difference of x2d along the model flow (V, rho, T, u0, bias frozen)
+    # x2d_dot: central difference of x2d along the model flow (V, rho, T, u0, bias frozen);
+    # one set of work vectors serves both sides, filled as x + h x_dot, then x - h x_dot
     h = fd_step
-    xp = np.empty(3)
-    xm = np.empty(3)
-    cp = np.empty(3)
-    cm = np.empty(3)
-    rp = np.empty(3)
-    rm = np.empty(3)
-    dp = np.empty(3)
-    dm = np.empty(3)
+    xs = np.empty(3)
+    cs = np.empty(3)
+    rs = np.empty(3)
+    ds = np.empty(3)
     for i in range(3):
-        xp[i] = x1[i] + h * x1_dot[i]
-        xm[i] = x1[i] - h * x1_dot[i]
-        cp[i] = chi[i] + h * chi_dot[i]
-        cm[i] = chi[i] - h * chi_dot[i]
-        rp[i] = x1d[i] + h * x1d_dot[i]
-        rm[i] = x1d[i] - h * x1d_dot[i]
-        dp[i] = x1d_dot[i] + h * x1d_ddot[i]
-        dm[i] = x1d_dot[i] - h * x1d_ddot[i]
-    x2d_p = x2d_function(c, ac, xp, theta + h * theta_dot, cp, rp, dp, k1, ki, airspeed, rho,
+        xs[i] = x1[i] + h * x1_dot[i]
+        cs[i] = chi[i] + h * chi_dot[i]
+        rs[i] = x1d[i] + h * x1d_dot[i]
+        ds[i] = x1d_dot[i] + h * x1d_ddot[i]
+    x2d_p = x2d_function(c, ac, xs, theta + h * theta_dot, cs, rs, ds, k1, ki, airspeed, rho,
                          thrust, u0, bias)
-    x2d_m = x2d_function(c, ac, xm, theta - h * theta_dot, cm, rm, dm, k1, ki, airspeed, rho,
+    for i in range(3):
+        xs[i] = x1[i] - h * x1_dot[i]
+        cs[i] = chi[i] - h * chi_dot[i]
+        rs[i] = x1d[i] - h * x1d_dot[i]
+        ds[i] = x1d_dot[i] - h * x1d_ddot[i]
+    x2d_m = x2d_function(c, ac, xs, theta - h * theta_dot, cs, rs, ds, k1, ki, airspeed, rho,
                          thrust, u0, bias)
-    x2d_dot = (x2d_p - x2d_m) / (2.0 * h)
+    two_h = 2.0 * h
+    x2d_dot = np.empty(3)
+    for i in range(3):
+        x2d_dot[i] = (x2d_p[i] - x2d_m[i]) / two_h
 
-    u, z2, g2, f2, v1, v2, v1_dot, v2_dot = _second_step(c, ac, x1, x2, z1, g1, x2d, x2d_dot,
-                                                         chi, k1, k2, ki, airspeed, rho, u0, d2)
+    u, z2, v1, v2, v1_dot, v2_dot = _second_step(f2, g2, x2, z1, g1, x2d, x2d_dot, chi, k1, k2,
+                                                 ki, u0, d2)
     return u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot
 
 
@@ -394,6 +407,18 @@ def backstepping_law_vv(c, ac, x1, x2, gb, chi, chi_gate, x1d, x1d_dot, x1d_ddot
     """:func:`backstepping_law` with ``x1 = [alpha, beta, sigma]`` (velocity-vector roll row)
     and the gravity direction ``gb`` in place of (phi, theta); same returns."""
     f1, g1 = design_x1_vv(c, ac, x1[0], x1[1], gb, airspeed, rho, thrust, u0, bias)
+    f2, g2 = design_x2(c, ac, x1[0], x1[1], x2[0], x2[1], x2[2], airspeed, rho, u0)
+    return backstepping_law_vv_from(f1, g1, f2, g2, c, ac, x1, x2, gb, chi, chi_gate, x1d,
+                                    x1d_dot, x1d_ddot, k1, k2, ki, airspeed, rho, thrust, u0,
+                                    bias, d2, fd_step)
+
+
+@njit(cache=True)
+def backstepping_law_vv_from(f1, g1, f2, g2, c, ac, x1, x2, gb, chi, chi_gate, x1d, x1d_dot,
+                             x1d_ddot, k1, k2, ki, airspeed, rho, thrust, u0, bias, d2,
+                             fd_step):
+    """:func:`backstepping_law_vv` given ``design_x1_vv`` and ``design_x2`` at the state (as
+    :func:`backstepping_law_from`); same returns."""
     x1_dot, z1, chi_dot, x2d = _first_step(f1, g1, x1, x2, x1d, x1d_dot, chi, chi_gate, k1, ki)
     # g_b_dot = -omega x g_b (the gravity direction seen from the rotating body)
     gb_dot = np.array((-(x2[1] * gb[2] - x2[2] * gb[1]), -(x2[2] * gb[0] - x2[0] * gb[2]),
@@ -406,6 +431,6 @@ def backstepping_law_vv(c, ac, x1, x2, gb, chi, chi_gate, x1d, x1d_dot, x1d_ddot
     x2d_m = _x2d_vv(c, ac, xm, gb - h * gb_dot, chi - h * chi_dot, x1d - h * x1d_dot,
                     x1d_dot - h * x1d_ddot, k1, ki, airspeed, rho, thrust, u0, bias)
     x2d_dot = (x2d_p - x2d_m) / (2.0 * h)
-    u, z2, g2, f2, v1, v2, v1_dot, v2_dot = _second_step(c, ac, x1, x2, z1, g1, x2d, x2d_dot,
-                                                         chi, k1, k2, ki, airspeed, rho, u0, d2)
+    u, z2, v1, v2, v1_dot, v2_dot = _second_step(f2, g2, x2, z1, g1, x2d, x2d_dot, chi, k1, k2,
+                                                 ki, u0, d2)
     return u, z1, z2, x2d, x2d_dot, x1_dot, g1, g2, f2, v1, v2, v1_dot, v2_dot

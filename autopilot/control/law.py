@@ -48,7 +48,8 @@ from numba import njit
 
 from autopilot.control.backstepping import (
     backstepping_law,
-    backstepping_law_vv,
+    backstepping_law_from,
+    backstepping_law_vv_from,
     design_x1,
     design_x1_vv,
     design_x2,
@@ -227,6 +228,16 @@ def update_estimates(c, ac, eng, mem, nav, dt, tau_bias, tau_inv, tau_moment, ma
     time stamp going backwards only re-anchors (d2 held).
     """
     a_now, x2 = _model_rate_derivative(c, ac, nav)
+    rho, _, a_snd = atmosphere(nav[N_ALT])
+    _update_estimates_at(c, ac, eng, mem, nav, dt, tau_bias, tau_inv, tau_moment, max_gap,
+                         a_now, x2, rho, a_snd)
+
+
+@njit(cache=True)
+def _update_estimates_at(c, ac, eng, mem, nav, dt, tau_bias, tau_inv, tau_moment, max_gap,
+                         a_now, x2, rho, a_snd):
+    """:func:`update_estimates` given ``(a_now, x2) = _model_rate_derivative(c, ac, nav)`` and
+    ``(rho, _, a_snd) = atmosphere(nav[N_ALT])`` (the control step has them already)."""
     dtm = nav[N_TIME] - mem[M_TPREV]
     if dtm >= MOMENT_BIAS_MIN_DT_S:
         if dtm <= max_gap:
@@ -239,7 +250,6 @@ def update_estimates(c, ac, eng, mem, nav, dt, tau_bias, tau_inv, tau_moment, ma
         _anchor_moment_bias(mem, nav, a_now, x2)
 
     alpha, beta, v = nav[N_ALPHA], nav[N_BETA], max(nav[N_V], 1.0)
-    rho, _, a_snd = atmosphere(nav[N_ALT])
     qs = max(0.5 * rho * v * v * ac[AC_S], 1.0)
     m = ac[AC_MASS]
     thrust = thrust_from_power(eng, nav[N_POWER], v / a_snd, nav[N_ALT])
@@ -673,9 +683,14 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     x1 = np.array((alpha, beta, phi))
     x2 = np.array((p, q, r))
 
+    # the model's body-rate derivative and control effectiveness at the measured state and
+    # surfaces: the moment bias's model term (step 1), the hedge (4) and the law (5)
+    f2, g2 = design_x2(c, ac, alpha, beta, p, q, r, v, rho, u0)
+
     # 1. estimates
-    update_estimates(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU_S], _inversion_tau_s(P, nav, rho),
-                     P[P_MOMENT_BIAS_TAU_S], MOMENT_BIAS_MAX_GAP_PERIODS / P[P_CONTROL_RATE_HZ])
+    _update_estimates_at(c, ac, eng, mem, nav, dt, P[P_BIAS_TAU_S],
+                         _inversion_tau_s(P, nav, rho), P[P_MOMENT_BIAS_TAU_S],
+                         MOMENT_BIAS_MAX_GAP_PERIODS / P[P_CONTROL_RATE_HZ], f2, x2, rho, a_snd)
     bias = P[P_BIAS_GAIN] * mem[M_BIAS:M_BIAS + 3]
     d2 = P[P_MOMENT_BIAS_GAIN] * mem[M_D2:M_D2 + 3]
     # 2. airspeed reference and throttle (every mode)
@@ -705,7 +720,6 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
         f1, g1 = design_x1(c, ac, alpha, beta, phi, theta, v, rho, thrust, u0, bias)
     if switched:
         switch_roll_axis(P, mem, nav, vv, f1, g1, x2)
-    _, g2 = design_x2(c, ac, alpha, beta, p, q, r, v, rho, u0)
     hedge = _hedge(P, mem, u0, g1, g2)
     x1d, x1d_dot, x1d_ddot = _x1_references(P, mem, nav, dt, nsub,
                                             (alpha_cmd, beta_cmd, phi_cmd), hedge, f1, g1, x2,
@@ -723,16 +737,17 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     else:
         if vv:
             (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
-             v2_dot) = backstepping_law_vv(c, ac, x1, x2, gb, chi, gate, x1d, x1d_dot,
-                                           x1d_ddot, P[P_K1], P[P_K2], ki, v, rho, thrust, u0,
-                                           bias, d2, P[P_X2D_DOT_STEP_S])
+             v2_dot) = backstepping_law_vv_from(f1, g1, f2, g2, c, ac, x1, x2, gb, chi, gate,
+                                                x1d, x1d_dot, x1d_ddot, P[P_K1], P[P_K2], ki,
+                                                v, rho, thrust, u0, bias, d2,
+                                                P[P_X2D_DOT_STEP_S])
             # sigma integrates the stability-axis roll rate (forward, over this period)
             mem[M_SIGMA] += dt * (p * math.cos(alpha) + r * math.sin(alpha))
         else:
             (u, z1, z2, x2d, x2d_dot, x1_dot, g1b, g2b, f2b, v1, v2, v1_dot,
-             v2_dot) = backstepping_law(c, ac, x1, x2, theta, chi, gate, x1d, x1d_dot,
-                                        x1d_ddot, P[P_K1], P[P_K2], ki, v, rho, thrust, u0,
-                                        bias, d2, P[P_X2D_DOT_STEP_S])
+             v2_dot) = backstepping_law_from(f1, g1, f2, g2, c, ac, x1, x2, theta, chi, gate,
+                                             x1d, x1d_dot, x1d_ddot, P[P_K1], P[P_K2], ki, v,
+                                             rho, thrust, u0, bias, d2, P[P_X2D_DOT_STEP_S])
         u_cmd = _clip_surfaces(ac, mem, u)
         # 6. integrators
         chi_dot = _integrate(P, mem, dt, chi, gate, z1)

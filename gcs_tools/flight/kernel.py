@@ -16,7 +16,7 @@ Python loop runs through objects, on plain float arrays:
 4. the command through the wire: ``encode_actuator_controls``' normalisation and float32
    rounding (inf for a channel beyond float32), ``sitl.link.ActuatorDecoder``'s clamping;
 5. the record row (the columns ``fill_plant_columns`` / ``fill_autopilot_columns`` write and
-   ``WIRE_FIELDS``), and two RK4 steps (``plant_advance``).
+   ``WIRE_FIELDS``), and two RK4 steps (``plant_advance``, in place: the same state).
 
 Anything unusual on a row (divergence, a float32 overflow, a frame the core would not step on,
 a NaN command) stops the call with status :data:`PYTHON` *before* the row changes anything:
@@ -69,7 +69,7 @@ from sitl.plant import (
     Y_THETA,
     Y_THRUST,
     Y_VT,
-    plant_advance,
+    plant_advance_in_place,
     plant_outputs,
 )
 from sitl.units import RAD_TO_DEG
@@ -347,6 +347,7 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
     a = np.empty(law.N_N)
     o = np.empty(law.O_N)
     u_next = np.empty(4)
+    rk4_work = np.empty((5, x.size))  # plant_advance_in_place's: nothing allocated per row
     period = clock[3]
     while k < n_rows:
         if not observed and not _observe(k, period_usec, x, u, params, y, w, nav):
@@ -371,7 +372,7 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
             states[k] = x
         u[:] = u_next
         if k + 1 < n_rows:
-            x[:] = plant_advance(x, u, plant_dt, plant_steps, params)
+            plant_advance_in_place(x, u, plant_dt, plant_steps, params, rk4_work)
         k += 1
     return k, FINISHED
 

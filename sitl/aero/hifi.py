@@ -20,7 +20,16 @@ from importlib import resources
 import numba as nb
 import numpy as np
 
-from sitl.aero.tables import CLAMP, lerp1, lerp2, lerp3, locate, pack_tables
+from sitl.aero.tables import (
+    CLAMP,
+    axis_len,
+    lerp1_at,
+    lerp2_at,
+    lerp3_at,
+    locate,
+    pack_tables,
+    table_start,
+)
 
 AXES = ("ALPHA1", "ALPHA2", "BETA1", "DH1", "DH2")
 A_ALPHA1, A_ALPHA2, A_BETA1, A_DH1, A_DH2 = range(5)
@@ -47,6 +56,20 @@ TABLES = (
 ) = range(len(TABLES))  # fmt: skip
 
 
+_A1B = ("ALPHA1", "BETA1")
+_A2B = ("ALPHA2", "BETA1")
+TABLE_AXES = (
+    (*_A1B, "DH1"), (*_A1B, "DH1"), (*_A1B, "DH1"), _A1B, (*_A1B, "DH2"), (*_A1B, "DH2"),
+    _A2B, _A2B, _A2B, _A2B, _A2B, _A2B,
+    *((("ALPHA1",),) * 9), *((("ALPHA2",),) * 9),
+    _A1B, _A1B, _A1B,
+    _A1B, _A2B, _A1B, _A2B, _A1B, _A2B,
+    ("ALPHA1",), ("ALPHA1",), ("ALPHA1",), ("DH1",),
+)  # fmt: skip
+"""The axes of each table of ``TABLES``, as ``hifi_coefficients`` indexes them (tables of the
+same axes share their interpolation cell); the data file must agree."""
+
+
 def load_hifi_tables() -> np.ndarray:
     """Read the packaged TP-1538 data file and pack it in ``TABLES`` order."""
     text = resources.files("sitl").joinpath("data/nasa_tr1538_hifi_tables.json").read_text()
@@ -58,6 +81,9 @@ def load_hifi_tables() -> np.ndarray:
         values = np.asarray(entry["data"], dtype=float)
         if list(values.shape) != list(entry["shape"]):
             raise ValueError(f"hifi table {name}: shape {values.shape} != {entry['shape']}")
+        if tuple(entry["axes"]) != TABLE_AXES[len(tables)]:
+            raise ValueError(f"hifi table {name}: axes {entry['axes']}, the build-up expects "
+                             f"{list(TABLE_AXES[len(tables)])}")
         tables.append((tuple(entry["axes"]), values))
     return pack_tables(axes, tables)
 
@@ -86,71 +112,86 @@ def hifi_coefficients(blob, base, alpha_deg, beta_deg, el_deg, ail_deg, rud_deg,
     drud = rud_deg / 30.0
     dlef = 1.0 - lef_deg / 25.0
 
+    # The interpolation cells, shared by the tables of the same axes (TABLE_AXES): the index
+    # of the cell's first value from a table's start, as lerp1/2/3 compute it.
+    nb1 = axis_len(blob, base, A_BETA1)
+    nd1 = axis_len(blob, base, A_DH1)
+    nd2 = axis_len(blob, base, A_DH2)
+    ab = ia * nb1 + ib  # (ALPHA1, BETA1)
+    lb = ja * nb1 + ib  # (ALPHA2, BETA1)
+    abe = ab * nd1 + ie  # (ALPHA1, BETA1, DH1)
+    abe2 = ab * nd2 + ie2  # (ALPHA1, BETA1, DH2)
+    ab0 = ab * nd1 + i0  # elevator 0 on DH1
+    ab02 = ab * nd2 + i02  # elevator 0 on DH2
+
     # hifi_C
-    cx = lerp3(blob, base, T_CX, ia, fa, ib, fb, ie, fe)
-    cz = lerp3(blob, base, T_CZ, ia, fa, ib, fb, ie, fe)
-    cm = lerp3(blob, base, T_CM, ia, fa, ib, fb, ie, fe)
-    cy = lerp2(blob, base, T_CY, ia, fa, ib, fb)
-    cn = lerp3(blob, base, T_CN, ia, fa, ib, fb, ie2, fe2)
-    cl = lerp3(blob, base, T_CL, ia, fa, ib, fb, ie2, fe2)
+    cx = lerp3_at(blob, table_start(blob, base, T_CX) + abe, nb1, nd1, fa, fb, fe)
+    cz = lerp3_at(blob, table_start(blob, base, T_CZ) + abe, nb1, nd1, fa, fb, fe)
+    cm = lerp3_at(blob, table_start(blob, base, T_CM) + abe, nb1, nd1, fa, fb, fe)
+    cy = lerp2_at(blob, table_start(blob, base, T_CY) + ab, nb1, fa, fb)
+    cn = lerp3_at(blob, table_start(blob, base, T_CN) + abe2, nb1, nd2, fa, fb, fe2)
+    cl = lerp3_at(blob, table_start(blob, base, T_CL) + abe2, nb1, nd2, fa, fb, fe2)
     # The basic tables at elevator 0, used by the increments below.
-    cx0 = lerp3(blob, base, T_CX, ia, fa, ib, fb, i0, f0)
-    cz0 = lerp3(blob, base, T_CZ, ia, fa, ib, fb, i0, f0)
-    cm0 = lerp3(blob, base, T_CM, ia, fa, ib, fb, i0, f0)
-    cn0 = lerp3(blob, base, T_CN, ia, fa, ib, fb, i02, f02)
-    cl0 = lerp3(blob, base, T_CL, ia, fa, ib, fb, i02, f02)
+    cx0 = lerp3_at(blob, table_start(blob, base, T_CX) + ab0, nb1, nd1, fa, fb, f0)
+    cz0 = lerp3_at(blob, table_start(blob, base, T_CZ) + ab0, nb1, nd1, fa, fb, f0)
+    cm0 = lerp3_at(blob, table_start(blob, base, T_CM) + ab0, nb1, nd1, fa, fb, f0)
+    cn0 = lerp3_at(blob, table_start(blob, base, T_CN) + ab02, nb1, nd2, fa, fb, f02)
+    cl0 = lerp3_at(blob, table_start(blob, base, T_CL) + ab02, nb1, nd2, fa, fb, f02)
 
     # hifi_damping
-    cxq = lerp1(blob, base, T_CXQ, ia, fa)
-    cyr = lerp1(blob, base, T_CYR, ia, fa)
-    cyp = lerp1(blob, base, T_CYP, ia, fa)
-    czq = lerp1(blob, base, T_CZQ, ia, fa)
-    clr = lerp1(blob, base, T_CLR, ia, fa)
-    clp = lerp1(blob, base, T_CLP, ia, fa)
-    cmq = lerp1(blob, base, T_CMQ, ia, fa)
-    cnr = lerp1(blob, base, T_CNR, ia, fa)
-    cnp = lerp1(blob, base, T_CNP, ia, fa)
+    cxq = lerp1_at(blob, table_start(blob, base, T_CXQ) + ia, fa)
+    cyr = lerp1_at(blob, table_start(blob, base, T_CYR) + ia, fa)
+    cyp = lerp1_at(blob, table_start(blob, base, T_CYP) + ia, fa)
+    czq = lerp1_at(blob, table_start(blob, base, T_CZQ) + ia, fa)
+    clr = lerp1_at(blob, table_start(blob, base, T_CLR) + ia, fa)
+    clp = lerp1_at(blob, table_start(blob, base, T_CLP) + ia, fa)
+    cmq = lerp1_at(blob, table_start(blob, base, T_CMQ) + ia, fa)
+    cnr = lerp1_at(blob, table_start(blob, base, T_CNR) + ia, fa)
+    cnp = lerp1_at(blob, table_start(blob, base, T_CNP) + ia, fa)
 
     # hifi_C_lef: the LEF tables minus the basic ones at elevator 0.
-    cy_lef = lerp2(blob, base, T_CY_LEF, ja, ga, ib, fb)
-    cn_lef = lerp2(blob, base, T_CN_LEF, ja, ga, ib, fb)
-    cl_lef = lerp2(blob, base, T_CL_LEF, ja, ga, ib, fb)
-    d_cx_lef = lerp2(blob, base, T_CX_LEF, ja, ga, ib, fb) - cx0
-    d_cz_lef = lerp2(blob, base, T_CZ_LEF, ja, ga, ib, fb) - cz0
-    d_cm_lef = lerp2(blob, base, T_CM_LEF, ja, ga, ib, fb) - cm0
+    cy_lef = lerp2_at(blob, table_start(blob, base, T_CY_LEF) + lb, nb1, ga, fb)
+    cn_lef = lerp2_at(blob, table_start(blob, base, T_CN_LEF) + lb, nb1, ga, fb)
+    cl_lef = lerp2_at(blob, table_start(blob, base, T_CL_LEF) + lb, nb1, ga, fb)
+    d_cx_lef = lerp2_at(blob, table_start(blob, base, T_CX_LEF) + lb, nb1, ga, fb) - cx0
+    d_cz_lef = lerp2_at(blob, table_start(blob, base, T_CZ_LEF) + lb, nb1, ga, fb) - cz0
+    d_cm_lef = lerp2_at(blob, table_start(blob, base, T_CM_LEF) + lb, nb1, ga, fb) - cm0
     d_cy_lef = cy_lef - cy
     d_cn_lef = cn_lef - cn0
     d_cl_lef = cl_lef - cl0
 
     # hifi_damping_lef
-    d_cxq_lef = lerp1(blob, base, T_DCXQ_LEF, ja, ga)
-    d_cyr_lef = lerp1(blob, base, T_DCYR_LEF, ja, ga)
-    d_cyp_lef = lerp1(blob, base, T_DCYP_LEF, ja, ga)
-    d_czq_lef = lerp1(blob, base, T_DCZQ_LEF, ja, ga)
-    d_clr_lef = lerp1(blob, base, T_DCLR_LEF, ja, ga)
-    d_clp_lef = lerp1(blob, base, T_DCLP_LEF, ja, ga)
-    d_cmq_lef = lerp1(blob, base, T_DCMQ_LEF, ja, ga)
-    d_cnr_lef = lerp1(blob, base, T_DCNR_LEF, ja, ga)
-    d_cnp_lef = lerp1(blob, base, T_DCNP_LEF, ja, ga)
+    d_cxq_lef = lerp1_at(blob, table_start(blob, base, T_DCXQ_LEF) + ja, ga)
+    d_cyr_lef = lerp1_at(blob, table_start(blob, base, T_DCYR_LEF) + ja, ga)
+    d_cyp_lef = lerp1_at(blob, table_start(blob, base, T_DCYP_LEF) + ja, ga)
+    d_czq_lef = lerp1_at(blob, table_start(blob, base, T_DCZQ_LEF) + ja, ga)
+    d_clr_lef = lerp1_at(blob, table_start(blob, base, T_DCLR_LEF) + ja, ga)
+    d_clp_lef = lerp1_at(blob, table_start(blob, base, T_DCLP_LEF) + ja, ga)
+    d_cmq_lef = lerp1_at(blob, table_start(blob, base, T_DCMQ_LEF) + ja, ga)
+    d_cnr_lef = lerp1_at(blob, table_start(blob, base, T_DCNR_LEF) + ja, ga)
+    d_cnp_lef = lerp1_at(blob, table_start(blob, base, T_DCNP_LEF) + ja, ga)
 
     # hifi_rudder
-    d_cy_r30 = lerp2(blob, base, T_CY_R30, ia, fa, ib, fb) - cy
-    d_cn_r30 = lerp2(blob, base, T_CN_R30, ia, fa, ib, fb) - cn0
-    d_cl_r30 = lerp2(blob, base, T_CL_R30, ia, fa, ib, fb) - cl0
+    d_cy_r30 = lerp2_at(blob, table_start(blob, base, T_CY_R30) + ab, nb1, fa, fb) - cy
+    d_cn_r30 = lerp2_at(blob, table_start(blob, base, T_CN_R30) + ab, nb1, fa, fb) - cn0
+    d_cl_r30 = lerp2_at(blob, table_start(blob, base, T_CL_R30) + ab, nb1, fa, fb) - cl0
 
     # hifi_ailerons
-    d_cy_a20 = lerp2(blob, base, T_CY_A20, ia, fa, ib, fb) - cy
-    d_cy_a20_lef = lerp2(blob, base, T_CY_A20_LEF, ja, ga, ib, fb) - cy_lef - d_cy_a20
-    d_cn_a20 = lerp2(blob, base, T_CN_A20, ia, fa, ib, fb) - cn0
-    d_cn_a20_lef = lerp2(blob, base, T_CN_A20_LEF, ja, ga, ib, fb) - cn_lef - d_cn_a20
-    d_cl_a20 = lerp2(blob, base, T_CL_A20, ia, fa, ib, fb) - cl0
-    d_cl_a20_lef = lerp2(blob, base, T_CL_A20_LEF, ja, ga, ib, fb) - cl_lef - d_cl_a20
+    d_cy_a20 = lerp2_at(blob, table_start(blob, base, T_CY_A20) + ab, nb1, fa, fb) - cy
+    d_cy_a20_lef = (lerp2_at(blob, table_start(blob, base, T_CY_A20_LEF) + lb, nb1, ga, fb)
+                    - cy_lef - d_cy_a20)
+    d_cn_a20 = lerp2_at(blob, table_start(blob, base, T_CN_A20) + ab, nb1, fa, fb) - cn0
+    d_cn_a20_lef = (lerp2_at(blob, table_start(blob, base, T_CN_A20_LEF) + lb, nb1, ga, fb)
+                    - cn_lef - d_cn_a20)
+    d_cl_a20 = lerp2_at(blob, table_start(blob, base, T_CL_A20) + ab, nb1, fa, fb) - cl0
+    d_cl_a20_lef = (lerp2_at(blob, table_start(blob, base, T_CL_A20_LEF) + lb, nb1, ga, fb)
+                    - cl_lef - d_cl_a20)
 
     # hifi_other_coeffs (deep-stall delta_Cm_ds = 0, as nlplant)
-    d_cnbeta = lerp1(blob, base, T_DCNBETA, ia, fa)
-    d_clbeta = lerp1(blob, base, T_DCLBETA, ia, fa)
-    d_cm = lerp1(blob, base, T_DCM, ia, fa)
-    eta_el = lerp1(blob, base, T_ETA_EL, ie, fe)
+    d_cnbeta = lerp1_at(blob, table_start(blob, base, T_DCNBETA) + ia, fa)
+    d_clbeta = lerp1_at(blob, table_start(blob, base, T_DCLBETA) + ia, fa)
+    d_cm = lerp1_at(blob, table_start(blob, base, T_DCM) + ia, fa)
+    eta_el = lerp1_at(blob, table_start(blob, base, T_ETA_EL) + ie, fe)
 
     # Totals (nlplant.c; TP-1538 pp. 37-40).
     cx_tot = cx + d_cx_lef * dlef + (cxq + d_cxq_lef * dlef) * q_hat

@@ -101,8 +101,18 @@ def locate(blob, base, axis, x, mode):
         out = 1.0
         if mode == CLAMP:
             x = lo if x < lo else hi
+    # The cell is the first i with x < axis[i + 1] (n - 2 at the top; 0 for NaN). It is
+    # found from a guess made as if the axis were uniform (the TP-1538 alpha axes are, in
+    # 5 deg steps, up to 60 deg), corrected by stepping: down while x < axis[i], up while
+    # x >= axis[i + 1]. On any increasing axis that is the same cell as the linear scan
+    # from 0 (the conditions "i = 0 or x >= axis[i]" and "i = n - 2 or x < axis[i + 1]"
+    # hold for one i only), in one or two steps instead of up to n - 2.
     i = 0
-    # Linear scan: the axes have at most 20 points and this beats bisection at that size.
+    guess = (x - lo) * ((n - 1) / (hi - lo))
+    if guess > 0.0:  # False for NaN: the scan's 0
+        i = n - 2 if guess >= n - 2 else int(guess)
+        while i > 0 and x < blob[a0 + i]:
+            i -= 1
     while i < n - 2 and x >= blob[a0 + i + 1]:
         i += 1
     x0 = blob[a0 + i]
@@ -131,6 +141,49 @@ def lerp3(blob, base, t, i, f, j, g, k, h):
     n1 = _axis_len(blob, base, _meta(blob, base, t, 3))
     n2 = _axis_len(blob, base, _meta(blob, base, t, 4))
     a = base + _meta(blob, base, t, 1) + (i * n1 + j) * n2 + k
+    b = a + n2  # j + 1
+    c = a + n1 * n2  # i + 1
+    d = c + n2  # i + 1, j + 1
+    v00 = blob[a] + h * (blob[a + 1] - blob[a])
+    v01 = blob[b] + h * (blob[b + 1] - blob[b])
+    v10 = blob[c] + h * (blob[c + 1] - blob[c])
+    v11 = blob[d] + h * (blob[d + 1] - blob[d])
+    v0 = v00 + g * (v01 - v00)
+    v1 = v10 + g * (v11 - v10)
+    return v0 + f * (v1 - v0)
+
+
+@nb.njit(cache=True, inline="always")
+def axis_len(blob, base, axis):
+    """Number of breakpoints of ``axis``."""
+    return _axis_len(blob, base, axis)
+
+
+@nb.njit(cache=True, inline="always")
+def table_start(blob, base, t):
+    """Index in ``blob`` of table ``t``'s first value (its data in C order from there)."""
+    return base + _meta(blob, base, t, 1)
+
+
+@nb.njit(cache=True, inline="always")
+def lerp1_at(blob, o, f):
+    """:func:`lerp1` with the cell's index ``o`` in ``blob`` (``table_start + i``)."""
+    return blob[o] + f * (blob[o + 1] - blob[o])
+
+
+@nb.njit(cache=True, inline="always")
+def lerp2_at(blob, a, n1, f, g):
+    """:func:`lerp2` with the cell's index ``a = table_start + i n1 + j``, ``n1`` the second
+    axis' length: the same arithmetic, for tables that share a cell."""
+    b = a + n1
+    v0 = blob[a] + g * (blob[a + 1] - blob[a])
+    v1 = blob[b] + g * (blob[b + 1] - blob[b])
+    return v0 + f * (v1 - v0)
+
+
+@nb.njit(cache=True, inline="always")
+def lerp3_at(blob, a, n1, n2, f, g, h):
+    """:func:`lerp3` with the cell's index ``a = table_start + (i n1 + j) n2 + k``."""
     b = a + n2  # j + 1
     c = a + n1 * n2  # i + 1
     d = c + n2  # i + 1, j + 1
