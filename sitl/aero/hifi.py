@@ -75,7 +75,7 @@ def load_hifi_tables() -> np.ndarray:
     text = resources.files("sitl").joinpath("data/nasa_tr1538_hifi_tables.json").read_text()
     raw = json.loads(text)
     axes = {name: raw["breakpoints"][name] for name in AXES}
-    tables = []
+    tables: list[tuple[tuple[str, ...], np.ndarray]] = []
     for name in TABLES:
         entry = raw["tables"][name]
         values = np.asarray(entry["data"], dtype=float)
