@@ -8,9 +8,10 @@ continues. Each result is bit for bit the result of :func:`gcs_tools.flight.simu
 of that scenario (a test holds them equal), so a campaign can fly its runs in batches and
 still have every run reproduced by ``f16-gcs simulate`` on its resolved scenario.
 
-Scenarios whose plant environment is active (wind, turbulence, gusts, sensor errors, delay,
-actuator faults) are not compiled: they are flown one after another by the Python loop
-(``simulate``'s path for them), in the same call and in their place in the result list.
+Scenarios with an active plant environment (wind, turbulence, gusts, sensor errors, delay,
+actuator faults) fly in the same compiled calls (``gcs_tools.flight.kernel_env``); those
+``Flight.compiles`` refuses (the JSBSim plant) are flown one after another by the Python
+loop (``simulate``'s path for them), in the same call and in their place in the result list.
 The threads of the parallel loop are numba's (``NUMBA_NUM_THREADS``, default: the cores).
 """
 
@@ -40,7 +41,7 @@ def fly_many(scenarios: Sequence[Scenario]) -> list[SimulationResult | Simulatio
         except ScenarioError as e:
             out[i] = SimulationError(str(e), None)
             continue
-        if flight.env is None:
+        if flight.compiles:
             compiled.append((i, flight))
             continue
         try:

@@ -38,9 +38,6 @@ from typing import TYPE_CHECKING, Any
 
 import numba as nb
 import numpy as np
-from llvmlite import ir
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
 from autopilot import protocol
 from autopilot.control import law
@@ -49,9 +46,12 @@ from autopilot.mavlink import codec
 from autopilot.nav import NavState
 from autopilot.protocol import wire as fp
 from autopilot.units import DEG_TO_RAD
+from gcs_tools.flight import kernel_env as ke
+from gcs_tools.flight.kernel_env import fma as _fma
 from sitl import sensors as sn
 from sitl.eom import dcm_nb
 from sitl.plant import (
+    N_INPUT,
     Y_AERO_OOR,
     Y_ALPHA,
     Y_ALT,
@@ -83,6 +83,9 @@ FINISHED = 1
 """Every row of the record is flown."""
 PYTHON = 2
 """Row ``k`` needs the Python loop (it raises the divergence / refusal message)."""
+ENV_ERROR = 3
+"""The environment's turbulence refused its input after row ``k - 1`` (the ``ValueError`` of
+``DrydenTurbulence.step``: ``kernel_env.raise_env_error``)."""
 
 # Decoded NavState fields (``autopilot.nav.NavState`` order; vectors flattened).
 (NV_TIME, NV_ALPHA, NV_BETA, NV_AIRSPEED, NV_PHI, NV_THETA, NV_PSI, NV_P, NV_Q, NV_R,
@@ -173,7 +176,13 @@ def wire_values(x, u, y, w):
     """The float32 numbers of the plant datagram (``parse_plant``'s layout) of state ``x``
     under controls ``u`` with outputs ``y`` into ``w``; False where ``_write_datagram``
     would report a float32 overflow."""
-    v = frame_values_of(x, u, y)
+    return wire_of_values(frame_values_of(x, u, y), w)
+
+
+@nb.njit(cache=True)
+def wire_of_values(v, w):
+    """:func:`wire_values` of published values ``v`` (``frame_values``' layout, after the
+    sensor errors when there are some)."""
     f = np.empty(_NW)
     f[_S0 + 0], f[_S0 + 1], f[_S0 + 2] = v[sn.V_AX], v[sn.V_AY], v[sn.V_AZ]
     f[_S0 + 3], f[_S0 + 4], f[_S0 + 5] = v[sn.V_P], v[sn.V_Q], v[sn.V_R]
@@ -310,6 +319,24 @@ def _observe(k, period_usec, x, u, params, y, w, nav):
 
 
 @nb.njit(cache=True)
+def _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v_out):
+    """:func:`_observe` with the plant environment ``env`` (``kernel_env``): the plant
+    under ``PlantEnvironment.inputs``, the frame through the sensor channel (pending)."""
+    ke.env_inputs(env, u, ext)
+    y[:] = plant_outputs(x, ext, params)
+    if _diverged(x, y):
+        return False
+    v = frame_values_of(x, ext, y)
+    if env[ke.H_SENS] != 0.0:
+        ke.env_sensors(env, v, v_out)
+        v = v_out
+    if not wire_of_values(v, w):
+        return False
+    decode_nav(k * period_usec, w, nav)
+    return True
+
+
+@nb.njit(cache=True)
 def _control(P, coef, ac, eng, mem, tgt, period, clock, nav, a, out):
     """``AutopilotCore.step`` on the decoded frame: ``(ok, memory after)``, the output in
     ``out``; not ok where the core would reset or hold (Python then). ``clock`` = [last step
@@ -334,22 +361,30 @@ def _control(P, coef, ac, eng, mem, tgt, period, clock, nav, a, out):
 @nb.njit(cache=True)
 def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, params, x, u,
                 P, coef, ac, eng, mem, tgt, clock, y, nav, last_nav, out, data, wire, states,
-                cols, diag_cols, diag_idx, diag_scale):
+                cols, diag_cols, diag_idx, diag_scale, env):
     """Fly rows ``k`` .. ``k_end`` (see the module docstring); returns ``(row, status)``.
 
     In/out: ``x`` (plant state), ``u`` (controls applied), ``mem`` (controller memory),
     ``clock`` (see :func:`_control`), ``y``/``nav`` (outputs and decoded frame of the row
     observed last: ``observed`` says row ``k`` already is), ``last_nav``/``out`` (decoded
     frame and law output of the last law step), ``data``/``wire`` (record rows), ``states``
-    (the true state per row when it has rows: the wind columns are filled in Python).
+    (the true state and the wind held per row when it has rows: the wind columns are filled
+    in Python), ``env`` (the plant environment's buffer, ``kernel_env``; empty: none).
     ``tgt`` and ``P`` are the core's and do not change within a call."""
+    has_env = env.size > 0
+    ext = np.empty(N_INPUT)
+    v_out = np.empty(sn.N_VALUES)
+    noise_row = np.empty((1, ke.N_NOISE))
+    out6 = np.empty(6)
     w = np.empty(_NW)
     a = np.empty(law.N_N)
     o = np.empty(law.O_N)
     u_next = np.empty(4)
     period = clock[3]
     while k < n_rows:
-        if not observed and not _observe(k, period_usec, x, u, params, y, w, nav):
+        if not observed and not (
+                _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v_out)
+                if has_env else _observe(k, period_usec, x, u, params, y, w, nav)):
             return k, PYTHON
         if k == k_end:
             return k, REACHED
@@ -368,26 +403,19 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
         for j in range(len(WIRE_NAV)):
             wire[k, j] = nav[WIRE_NAV[j]]
         if states.shape[0] > 0:
-            states[k] = x
+            states[k, :x.size] = x
+            for j in range(3):
+                states[k, x.size + j] = env[ke.S_WIND + j] if has_env else 0.0
         u[:] = u_next
+        if has_env:
+            ke.env_commit_sample(env)
         if k + 1 < n_rows:
-            x[:] = plant_advance(x, u, plant_dt, plant_steps, params)
+            if not has_env:
+                x[:] = plant_advance(x, u, plant_dt, plant_steps, params)
+            elif not ke.env_advance(env, x, u, params, plant_steps, ext, noise_row, out6):
+                return k + 1, ENV_ERROR
         k += 1
     return k, FINISHED
-
-
-@intrinsic
-def _fma(typingctx, a, b, c):  # noqa: ARG001 - numba's intrinsic signature
-    """``a * b + c`` rounded once (LLVM ``llvm.fma.f64``)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):  # noqa: ARG001
-        d = ir.DoubleType()
-        f = cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]),
-                                           "llvm.fma.f64")
-        return builder.call(f, args)
-
-    return sig, codegen
 
 
 @nb.njit(cache=True)
@@ -426,22 +454,24 @@ def ground_velocity_matches_numpy() -> bool:
     return True
 
 
-def fill_still_air_wind_columns(data: np.ndarray, states: np.ndarray) -> None:
-    """``simulate.fill_wind_columns(data[j], states[j], zeros)`` for every row, with the
-    ground velocity compiled when it is numpy's bit for bit (hypot and atan2 stay Python's
-    ``math``: CPython's hypot is its own algorithm)."""
+def fill_still_air_wind_columns(data: np.ndarray, states: np.ndarray,
+                                winds: np.ndarray | None = None) -> None:
+    """``simulate.fill_wind_columns(data[j], states[j], winds[j])`` for every row (``winds``
+    None: still air, zeros), with the ground velocity compiled when it is numpy's bit for
+    bit (hypot and atan2 stay Python's ``math``: CPython's hypot is its own algorithm)."""
     from gcs_tools.flight import simulate as sim
 
+    if winds is None:
+        winds = np.zeros((states.shape[0], 3))
     if not ground_velocity_matches_numpy():
-        still = np.zeros(3)
         for j in range(states.shape[0]):
-            sim.fill_wind_columns(data[j], states[j], still)
+            sim.fill_wind_columns(data[j], states[j], winds[j])
         return
     col = sim._COL
     v = ground_velocity_ne(states).tolist()
-    data[:, col["wind_n_mps"]] = 0.0
-    data[:, col["wind_e_mps"]] = 0.0
-    data[:, col["wind_d_mps"]] = 0.0
+    data[:, col["wind_n_mps"]] = winds[:, 0]
+    data[:, col["wind_e_mps"]] = winds[:, 1]
+    data[:, col["wind_d_mps"]] = winds[:, 2]
     data[:, col["ground_speed_mps"]] = [math.hypot(a, b) for a, b in v]
     data[:, col["course_deg"]] = [math.atan2(b, a) * RAD_TO_DEG for a, b in v]
     data[:, col["north_m"]] = states[:, 0]
@@ -482,11 +512,11 @@ def record_maps() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 def fly_batch(which, ks, k_ends, n_rows, observed, row0, srow0, period_usec, plant_dt,
               plant_steps, params, xs, us, P, coef, ac, eng, mems, tgts, clocks, ys, navs,
               last_navs, outs, data, wire, states, cols, diag_cols, diag_idx, diag_scale,
-              k_stop, status):
+              envs, env0, k_stop, status):
     """:func:`fly_segment` for the aircraft ``which`` in parallel (one row of every 2-D
     argument per aircraft; aircraft i's record rows are ``data[row0[i]:row0[i] +
-    n_rows[i]]``, its state rows ``states[srow0[i]:srow0[i + 1]]``). Results in ``k_stop``
-    and ``status``."""
+    n_rows[i]]``, its state rows ``states[srow0[i]:srow0[i + 1]]``, its environment buffer
+    ``envs[env0[i]:env0[i + 1]]``). Results in ``k_stop`` and ``status``."""
     for j in nb.prange(which.size):
         i = which[j]
         r0 = row0[i]
@@ -495,17 +525,20 @@ def fly_batch(which, ks, k_ends, n_rows, observed, row0, srow0, period_usec, pla
             ks[i], k_ends[i], n, observed[i] != 0, period_usec, plant_dt, plant_steps,
             params[i], xs[i], us[i], P[i], coef[i], ac[i], eng[i], mems[i], tgts[i], clocks[i],
             ys[i], navs[i], last_navs[i], outs[i], data[r0:r0 + n], wire[r0:r0 + n],
-            states[srow0[i]:srow0[i + 1]], cols, diag_cols, diag_idx, diag_scale)
+            states[srow0[i]:srow0[i + 1]], cols, diag_cols, diag_idx, diag_scale,
+            envs[env0[i]:env0[i + 1]])
         k_stop[i] = kk
         status[i] = st
 
 
 class CompiledFleet:
-    """N ``gcs_tools.flight.simulate.Flight`` s (plain plant: no active environment) flown
-    together: one :func:`fly_batch` call per command time of any of them, THE command
-    handler of each in between (``Flight.apply_due``), and ``Flight.python_row`` for row 0
-    and any row the kernel hands back. Each flight's record becomes a view of one flat
-    array; the results are those of ``simulate`` of each, bit for bit."""
+    """N ``gcs_tools.flight.simulate.Flight`` s (the house plant, with or without an active
+    environment that ``kernel_env.compilable`` accepts) flown together: one :func:`fly_batch`
+    call per command time of any of them, THE command handler of each in between
+    (``Flight.apply_due``), and ``Flight.python_row`` for row 0 and any row the kernel hands
+    back (the environment's state goes to its Python objects and back: ``kernel_env.store``
+    and ``load``). Each flight's record becomes a view of one flat array; the results are
+    those of ``simulate`` of each, bit for bit."""
 
     def __init__(self, flights: Sequence[Flight]) -> None:
         from gcs_tools.flight.simulate import (
@@ -517,15 +550,16 @@ class CompiledFleet:
         from sitl.state import N_STATE
 
         self.flights = list(flights)
-        if any(f.env is not None for f in self.flights):
-            raise ValueError("CompiledFleet flies the plain plant only (env must be None)")
+        if any(f.env is not None and not ke.compilable(f.env) for f in self.flights):
+            raise ValueError("CompiledFleet flies the house plant and the environments "
+                             "kernel_env compiles only")
         n = len(self.flights)
         self.n_rows = np.array([f.n_rows for f in self.flights], dtype=np.int64)
         self.row0 = np.concatenate([[0], np.cumsum(self.n_rows)]).astype(np.int64)
         srows = np.array([f.n_rows if f.scenario.disturbed else 0 for f in self.flights])
         self.srow0 = np.concatenate([[0], np.cumsum(srows)]).astype(np.int64)
         self.data, self.wire = new_record(int(self.row0[-1]))
-        self.states = np.full((int(self.srow0[-1]), N_STATE), math.nan)
+        self.states = np.full((int(self.srow0[-1]), N_STATE + 3), math.nan)  # + the wind
         for i, f in enumerate(self.flights):
             r0, r1 = self.row0[i], self.row0[i + 1]
             f.data, f.wire = self.data[r0:r1], self.wire[r0:r1]
@@ -548,6 +582,9 @@ class CompiledFleet:
         self.maps = record_maps()
         self.errors: list[SimulationError | None] = [None] * n
         self.done = np.zeros(n, dtype=bool)
+        self.envs = np.zeros(0)  # the environment buffers, built after row 0 (_build_envs)
+        self.env0 = np.zeros(n + 1, dtype=np.int64)
+        self.env_stale = np.zeros(n, dtype=bool)  # Python flew a row since the last load
 
     def fly(self, bar: Any = None) -> list[SimulationError | None]:
         """Fly every flight to its end or its error (``None`` where it completed);
@@ -564,6 +601,7 @@ class CompiledFleet:
                 bar.update(1)
             if self.ks[i] >= f.n_rows:
                 self.done[i] = True
+        self._build_envs()
         while not self.done.all():
             which = [int(i) for i in np.flatnonzero(~self.done)]
             k_ends = np.zeros_like(self.ks)
@@ -577,6 +615,19 @@ class CompiledFleet:
                 self._continue(i, int(k_stop[i]), int(status[i]), bar)
         return self.errors
 
+    def _build_envs(self) -> None:
+        """The environment buffers of the flights still flying, one flat array."""
+        bufs = [ke.buffer(f.env, f.n_rows) if f.env is not None and not self.done[i]
+                else np.zeros(0) for i, f in enumerate(self.flights)]
+        self.env0 = np.concatenate([[0], np.cumsum([b.size for b in bufs])]).astype(np.int64)
+        self.envs = np.concatenate(bufs) if bufs else np.zeros(0)
+        for i, f in enumerate(self.flights):
+            if bufs[i].size:
+                self.params[i, :f.env.params.size] = f.env.params
+
+    def _env(self, i: int) -> np.ndarray:
+        return self.envs[self.env0[i]:self.env0[i + 1]]
+
     def _stop(self, i: int, error: SimulationError) -> None:
         self.errors[i] = error
         self.done[i] = True
@@ -589,6 +640,10 @@ class CompiledFleet:
                 st = None
             else:
                 st = f.core.compiled_state()
+                if self.env_stale[i]:
+                    ke.load(f.env, self._env(i))
+                    self.params[i, :f.env.params.size] = f.env.params
+                    self.env_stale[i] = False
                 self.xs[i] = f.x
                 self.us[i] = f.u
                 self.clocks[i] = (st.last_time_s, st.next_time_s,
@@ -608,8 +663,8 @@ class CompiledFleet:
                   self.row0, self.srow0, self.period_usec, self.plant_dt_s, self.plant_steps,
                   self.params, self.xs, self.us, P2, coef2, ac2, eng2, mems2, tgts2,
                   self.clocks, self.ys, self.navs, self.last_navs, self.outs, self.data,
-                  self.wire, self.states, cols, diag_cols, diag_idx, diag_scale, k_stop,
-                  status)
+                  self.wire, self.states, cols, diag_cols, diag_idx, diag_scale, self.envs,
+                  self.env0, k_stop, status)
         return k_stop, status
 
     def _continue(self, i: int, k_stop: int, status: int, bar: Any) -> None:
@@ -627,8 +682,11 @@ class CompiledFleet:
                                        self.outs[i])
             f.modes.extend([f.core.targets.mode.name] * n)
             if f.scenario.disturbed:
-                s0 = self.srow0[i]
-                fill_still_air_wind_columns(f.data[k:k_stop], self.states[s0 + k:s0 + k_stop])
+                from sitl.state import N_STATE
+
+                rows = self.states[self.srow0[i] + k:self.srow0[i] + k_stop]
+                fill_still_air_wind_columns(f.data[k:k_stop], rows[:, :N_STATE],
+                                            rows[:, N_STATE:])
             f.plant_seq = (f.plant_seq + MESSAGES_PER_FRAME * n) & 0xFF
             f.ap_seq = (f.ap_seq + n) & 0xFF
             if bar is not None:
@@ -637,8 +695,13 @@ class CompiledFleet:
             if status == REACHED:
                 f.apply_due(k_stop)
                 self.ks[i], self.observed[i] = k_stop, 1
+            elif status == ENV_ERROR:
+                ke.raise_env_error(self._env(i))
             elif status == PYTHON:
                 self.observed[i] = 0
+                if f.env is not None:
+                    ke.store(f.env, self._env(i), self.params[i, :f.env.params.size])
+                    self.env_stale[i] = True
                 f.python_row(k_stop)  # raises the Python loop's error (or flies the row)
                 self.ks[i] = k_stop + 1
                 if bar is not None:

@@ -349,13 +349,14 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
 
     The control periods between command times run in one compiled call
     (:mod:`gcs_tools.flight.kernel`), with the same record as :func:`simulate_python`'s
-    loop bit for bit; the Python loop flies the first row, the rows the kernel hands back
-    (a divergence or refusal: the messages are that loop's) and scenarios whose plant
-    environment is active (wind, turbulence, gusts, sensor errors, delay, faults, and
-    JSBSim's F-16, ``aircraft.plant: jsbsim``: not compiled)."""
+    loop bit for bit, the plant environment included (wind, turbulence, gusts, sensor
+    errors, delay, faults: :mod:`gcs_tools.flight.kernel_env`); the Python loop flies the
+    first row, the rows the kernel hands back (a divergence or refusal: the messages are
+    that loop's) and the flights :meth:`Flight.compiles` refuses (JSBSim's F-16,
+    ``aircraft.plant: jsbsim``)."""
     flight = Flight(scenario)
     with _progress_bar(scenario, flight.n_rows, progress) as bar:
-        if flight.env is None:
+        if flight.compiles:
             flight.fly_compiled(bar)
         else:
             flight.fly_python(bar)
@@ -424,6 +425,16 @@ class Flight:
         self.plant_seq = 0
         self.ap_seq = 0
         self.next_plan = 0
+
+    @property
+    def compiles(self) -> bool:
+        """True when the compiled kernel can fly this flight: the house plant, and its
+        environment (if active) one ``kernel_env`` compiles in this process."""
+        if self.env is None:
+            return True
+        from gcs_tools.flight.kernel_env import compilable
+
+        return compilable(self.env)
 
     def result(self, rows: int, completed: bool) -> SimulationResult:
         """The record of the first ``rows`` rows."""
@@ -529,7 +540,7 @@ class Flight:
 
     def fly_compiled(self, bar: Any) -> None:
         """Row 0 in Python, then the compiled kernel from command time to command time
-        (plain plant only: ``env`` must be None)."""
+        (:attr:`compiles` must be True)."""
         from gcs_tools.flight.kernel import CompiledFleet
 
         (error,) = CompiledFleet([self]).fly(bar)
