@@ -150,3 +150,21 @@ def test_other_plants_stay_on_the_python_loop() -> None:
     env: Any = NotThePlantEnvironment()
     assert not ke.compilable(env)
     assert ke.blas_order_matches()  # this machine: the environment flights compile
+
+
+def test_true_airspeed_is_the_plants() -> None:
+    """The sky's airspeed per step (``kernel_env.true_airspeed``) is ``plant_outputs``'."""
+    from sitl.plant import N_INPUT, Y_VT, build_params, plant_outputs
+
+    params = build_params()
+    rng = np.random.default_rng(5)
+    x = np.zeros(19)
+    ext = np.zeros(N_INPUT)
+    for _ in range(300):
+        x[:] = rng.normal(size=19)
+        x[2] = -rng.uniform(10.0, 12_000.0)
+        x[3:6] = rng.normal(size=3) * 150.0 + np.array([200.0, 0.0, 0.0])
+        x[6:10] *= rng.uniform(0.9, 1.1)
+        ext[:] = rng.normal(size=N_INPUT) * 20.0
+        ext[0] = 0.5
+        assert ke.true_airspeed(x, ext) == plant_outputs(x, ext, params)[Y_VT]

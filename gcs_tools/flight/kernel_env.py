@@ -213,6 +213,20 @@ def sky_step(env, altitude_m, airspeed_mps, x, noise_row, out6):
 
 
 @nb.njit(cache=True)
+def true_airspeed(x, ext):
+    """``plant_outputs(x, ext, params)[Y_VT]`` without the rest of the outputs: the first
+    lines of ``sitl.plant._loads`` (the velocity relative to the air mass, S&L 2.6), in its
+    order of operations (a test holds the two equal)."""
+    inv_n = 1.0 / math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+    d = dcm_nb(x[6] * inv_n, x[7] * inv_n, x[8] * inv_n, x[9] * inv_n)
+    wn, we, wd = ext[pl.U_WIND_N], ext[pl.U_WIND_E], ext[pl.U_WIND_D]
+    uu = x[3] - (d[0] * wn + d[3] * we + d[6] * wd)
+    vv = x[4] - (d[1] * wn + d[4] * we + d[7] * wd)
+    ww = x[5] - (d[2] * wn + d[5] * we + d[8] * wd)
+    return math.sqrt(uu * uu + vv * vv + ww * ww)
+
+
+@nb.njit(cache=True)
 def _apply_faults(env, params, t_s):
     """``PlantEnvironment._apply_faults(t_s)``."""
     o = _off(env, O_FAULT)
@@ -234,15 +248,15 @@ def _apply_faults(env, params, t_s):
 
 @nb.njit(cache=True)
 def env_advance(env, x, u, params, n_steps, ext, noise_row, out6):
-    """``PlantEnvironment.advance(x, u, n_steps)`` in place on ``x``; False where the
-    turbulence raises (``x`` is then part-way: the flight ends with that error)."""
+    """``PlantEnvironment.advance(x, u, n_steps)`` in place on ``x`` (the sky's airspeed:
+    :func:`true_airspeed`); False where the turbulence raises (``x`` is then part-way: the
+    flight ends with that error)."""
     dt = env[H_DT]
     for _ in range(n_steps):
         _apply_faults(env, params, env[S_STEPS] * dt)
         if env[H_SKY] != 0.0:
             env_inputs(env, u, ext)
-            y = pl.plant_outputs(x, ext, params)
-            if not sky_step(env, -x[2], y[pl.Y_VT], x, noise_row, out6):
+            if not sky_step(env, -x[2], true_airspeed(x, ext), x, noise_row, out6):
                 return False
         env_inputs(env, u, ext)
         x[:] = pl.plant_advance(x, ext, dt, 1, params)
