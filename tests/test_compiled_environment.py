@@ -49,11 +49,20 @@ DELAYED = paper("paper-load-factor", 2.0, disturbances={
         {"surface": "aileron", "kind": "stuck", "start_s": 0.5}]})
 """1797 form with a fixed sigma, log shear, custom sensors, 10 Hz fixes 50 ms old, 3 periods
 of delay, a bandwidth fault from the first step and a frozen aileron."""
-CASES = (TURBULENT, GUSTY, DELAYED)
+STEADY = paper("paper-velocity", 1.5, disturbances={
+    "wind": {"speed_mps": 15, "from_deg": -30, "vertical_mps": -2},
+    "sensors": {"gps": {"latency_s": 0.02}}, "delay_s": 0.02})
+"""Steady wind only (no random numbers at all), a delay and GPS latency without errors."""
+FAULTED = paper("paper-velocity", 1.5, disturbances={"actuator_faults": [
+    {"surface": "elevator", "kind": "stuck", "start_s": 0.5}]}).model_copy(
+    update={"name": "paper-velocity-1.5s-fault-only"})
+"""Only a fault: no sky, no sensor channel."""
+CASES = (TURBULENT, GUSTY, DELAYED, STEADY, FAULTED)
 
 
 @pytest.fixture(scope="module")
 def python_results() -> dict[str, sim.SimulationResult]:
+    assert len({s.name for s in CASES}) == len(CASES)
     return {s.name: sim.simulate_python(s) for s in CASES}
 
 

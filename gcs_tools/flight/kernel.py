@@ -18,6 +18,11 @@ Python loop runs through objects, on plain float arrays:
 5. the record row (the columns ``fill_plant_columns`` / ``fill_autopilot_columns`` write and
    ``WIRE_FIELDS``), and two RK4 steps (``plant_advance``).
 
+With an active plant environment (``sitl.environment.PlantEnvironment``: wind, turbulence,
+gusts, sensor errors, delay, faults) its buffer ``env`` (:mod:`gcs_tools.flight.kernel_env`)
+takes part: step 1 sees the plant under ``PlantEnvironment.inputs``, step 2 the frame through
+the sensor channel, step 5 ``PlantEnvironment.advance``.
+
 Anything unusual on a row (divergence, a float32 overflow, a frame the core would not step on,
 a NaN command) stops the call with status :data:`PYTHON` *before* the row changes anything:
 the caller runs that row through the Python loop, which raises the error it raises today.
