@@ -320,6 +320,11 @@ class PlantEnvironment:
 
     ``params`` is the plant's ``build_params`` (with the uncertainty already in it, see
     ``Uncertainty.plant_config``); faults modify a private copy, :attr:`params`.
+
+    This class is the reference: the offline compiled loop flies the same steps on a flat
+    buffer (``gcs_tools.flight.kernel_env``, reading and writing this object's private state
+    when a row goes back to the Python loop); tests/test_compiled_environment.py holds the
+    two equal bit for bit, so a change here needs its twin there.
     """
 
     def __init__(self, env: Environment, params: np.ndarray, plant_dt_s: float,

@@ -212,7 +212,8 @@ class SensorChannel:
     satellite-navigation values held at the GPS rate and latency (``errors.gps``), and the
     whole frame delayed by ``delay_periods`` samples (the time stamp stays the sample's own,
     as a late sensor stamped on arrival). One call of :meth:`apply` per published sample
-    (``period_s`` apart) keeps the draws a function of the step count only."""
+    (``period_s`` apart) keeps the draws a function of the step count only (the compiled
+    twin, ``gcs_tools.flight.kernel_env.env_sensors``, pre-draws them in this order)."""
 
     def __init__(self, errors: SensorErrors, delay_periods: int, period_s: float,
                  rng: np.random.Generator) -> None:

@@ -92,7 +92,8 @@ def _sky_module(name: str) -> Any:
 class Sky:
     """The air-mass velocity at the aircraft, advanced once per plant step.
 
-    ``seed`` seeds the turbulence (an integer, e.g. from ``SeedSequence.spawn``)."""
+    ``seed`` seeds the turbulence (an integer, e.g. from ``SeedSequence.spawn``). Compiled
+    twin for the offline loop: ``gcs_tools.flight.kernel_env.sky_step``."""
 
     def __init__(self, config: SkyConfig, dt_s: float, span_m: float, seed: int) -> None:
         self.config = config
