@@ -44,6 +44,9 @@ EXIT_BAD_INPUT = 2
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from gcs_tools.flight.startup import preload_blas_for_numba
+
+    preload_blas_for_numba()  # before numba's first call: numba without scipy.linalg
     from gcs_tools.flight.scenario import ScenarioError, load_scenario
     from gcs_tools.flight.simulate import SimulationError, simulate, write_outputs
 

@@ -17,9 +17,6 @@ STATUSTEXT reason on stderr), did not answer, or a file operation failed; 2 for 
 from __future__ import annotations
 
 import argparse
-import asyncio
-import shutil
-import subprocess
 import sys
 from collections.abc import Awaitable, Callable
 from pathlib import Path
@@ -60,6 +57,8 @@ def status_line(s: Any) -> str:
 # --- live commands -----------------------------------------------------------------------
 def live(args: argparse.Namespace, body: Callable[[Any], Awaitable[int]]) -> int:
     """Connect, run ``body(client)``, map the client's errors to exit codes."""
+    import asyncio  # here, not at the top: `f16-gcs simulate` needs no event loop
+
     from gcs_tools.link.client import CommandRefused, GcsClient, GcsError, ParamRefused
 
     name = f"f16-gcs {args.gcs_command}"
@@ -98,6 +97,8 @@ def _ack_body(call: Callable[[Any], Awaitable[Any]], what: str
 
 
 def _status(args: argparse.Namespace) -> int:
+    import asyncio
+
     async def body(c: Any) -> int:
         await c.wait_for(lambda s: s.time_s is not None and s.altitude_m is not None,
                          args.timeout_s)
@@ -196,6 +197,8 @@ def rerun_executable() -> str:
     here = Path(sys.executable).with_name("rerun")
     if here.exists():
         return str(here)
+    import shutil
+
     found = shutil.which("rerun")
     if found is None:
         raise FileNotFoundError("the rerun executable is not installed (pip install rerun-sdk)")
@@ -214,6 +217,8 @@ def _replay(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(" ".join(cmd))
         return EXIT_OK
+    import subprocess
+
     try:
         return subprocess.call(cmd)
     except KeyboardInterrupt:

@@ -8,10 +8,11 @@ import sys
 from typing import Any
 
 from gcs_tools import gcs_commands as gc
-from gcs_tools.link import mission as mc
 
 
 def _upload(args: argparse.Namespace) -> int:
+    from gcs_tools.link import mission as mc  # the link stack: only when a command runs
+
     try:
         items = mc.load(args.file)
     except (OSError, ValueError, KeyError) as e:
@@ -31,6 +32,8 @@ def _upload(args: argparse.Namespace) -> int:
 
 
 def _download(args: argparse.Namespace) -> int:
+    from gcs_tools.link import mission as mc
+
     async def body(c: Any) -> int:
         items = await mc.download(c)
         if args.out:
@@ -47,6 +50,8 @@ def _download(args: argparse.Namespace) -> int:
 
 
 def _clear(args: argparse.Namespace) -> int:
+    from gcs_tools.link import mission as mc
+
     async def body(c: Any) -> int:
         try:
             await mc.clear(c)
