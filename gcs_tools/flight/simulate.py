@@ -596,17 +596,21 @@ def write_csv(result: SimulationResult, path: Path) -> None:
     (:data:`DISTURBED_COLUMNS` appended when the scenario is disturbed).
 
     The bytes of ``csv.writer`` (comma, ``\\n``; no field needs quoting: floats and mode
-    names), made faster: a list's ``repr`` is the ``repr`` of each float, formatted in C
-    (a third of the time of a ``repr`` call per value)."""
+    names) with ``repr`` of each float, written by the compiled formatter
+    :func:`gcs_tools.flight.float_text.csv_text` (byte for byte ``repr``; ~30x faster than
+    a million ``repr`` calls)."""
+    from gcs_tools.flight.float_text import csv_text
+
     header = COLUMNS + (DISTURBED_COLUMNS if result.scenario.disturbed else ())
     rows = result.rows
-    cols: list[list[str]] = [
-        repr(result.columns[c][:rows].tolist())[1:-1].split(", ") if rows else []
-        for c in header if c != "mode"]
-    cols.insert(COLUMNS.index("mode"), list(result.modes[:rows]))
-    with path.open("w", newline="", encoding="utf-8") as f:
-        f.write(",".join(header) + "\n")
-        f.writelines(",".join(r) + "\n" for r in zip(*cols, strict=True))
+    numeric = [c for c in header if c != "mode"]
+    values = np.empty((rows, len(numeric)))
+    for j, c in enumerate(numeric):
+        values[:, j] = result.columns[c][:rows]
+    body = csv_text(values, header.index("mode"), list(result.modes[:rows]))
+    with path.open("wb") as f:
+        f.write((",".join(header) + "\n").encode("utf-8"))
+        f.write(body)
 
 
 def write_outputs(result: SimulationResult, out_dir: str | Path, figures: bool = True) -> Path:

@@ -89,5 +89,5 @@ class _AttachSubmodules(importlib.abc.MetaPathFinder):
                 if name in sys.modules and not hasattr(module, name.rpartition(".")[2]):
                     setattr(module, name.rpartition(".")[2], sys.modules[name])
 
-        loader.exec_module = exec_module  # type: ignore[attr-defined]
+        loader.exec_module = exec_module  # type: ignore[method-assign]
         return spec
