@@ -10,11 +10,21 @@ backstepping laws at 100 Hz, CSV/metrics written, figures skipped), and (b) a Py
 that imports JSBSim, loads its F-16 and flies 300 s open loop at its default 120 Hz. Prints
 the medians of the wall times, the real-time factors and the ratio JSBSim time / ours (the
 goal is >= 1: our plant and laws together no slower than JSBSim's plant alone).
+
+The breakdown of (a), from the wall-clock stamps ``f16-gcs simulate`` writes when
+``F16_GCS_TIMINGS`` names a file (``gcs_tools.cli.TIMINGS_ENV``; the outputs are the same):
+start-up (process start to ``main``, then the imports behind loading the scenario), flying
+(trim, numba's cache loads, every control step, metrics), writing (CSV, JSON) and exit; and
+the time to the first step: the same process on a 10 ms cut of the scenario (two control
+steps, one of them in the compiled kernel: every compiled function loaded), from process
+start to its flight done (goal <= 0.5 s warm).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
 import subprocess
 import sys
@@ -78,6 +88,39 @@ def timed(cmd: list[str]) -> float:
     return time.perf_counter() - t0
 
 
+PHASES = (("start-up: interpreter, CLI import", "main"), ("start-up: imports, scenario", "loaded"),
+          ("flying: trim, cache loads, steps, metrics", "flown"), ("writing: CSV, JSON", "written"))
+
+
+def timed_phases(cmd: list[str], stamps: Path) -> dict[str, float]:
+    """Wall time of ``cmd`` (an ``f16-gcs simulate``) split at its ``F16_GCS_TIMINGS``
+    stamps: ``{phase: seconds}`` in :data:`PHASES` order, plus ``"exit"`` and ``"total"``."""
+    env = dict(os.environ, F16_GCS_TIMINGS=str(stamps))
+    t0 = time.time()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env=env)
+    t_end = time.time()
+    marks = json.loads(stamps.read_text(encoding="utf-8"))
+    out, last = {}, t0
+    for name, key in PHASES:
+        out[name], last = marks[key] - last, marks[key]
+    out["exit"] = t_end - last
+    out["total"] = t_end - t0
+    return out
+
+
+def first_step_scenario(scenario: Path, directory: Path) -> Path:
+    """``scenario`` cut to 10 ms of flight (two control steps), its t = 0 commands kept."""
+    import yaml
+
+    doc = yaml.safe_load(scenario.read_text(encoding="utf-8"))
+    doc.update(name=f"{doc['name']}-first-step", duration_s=0.01,
+               commands=[c for c in doc["commands"] if c["at_s"] <= 0.01])
+    path = directory / "first-step.yaml"
+    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    return path
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
@@ -88,19 +131,29 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2, help="numba threads of the batch")
     args = parser.parse_args()
     scenario = HERE / "scenarios" / "long-300s.yaml"
-    ours, theirs = [], []
+    ours, theirs, firsts = [], [], []
     with tempfile.TemporaryDirectory() as out:
+        stamps = Path(out) / "stamps.json"
         sim = [sys.executable, "-m", "gcs_tools.cli", "simulate", str(scenario), "--out",
                str(Path(out) / "run"), "--no-progress", "--no-figures"]
+        first = [sys.executable, "-m", "gcs_tools.cli", "simulate",
+                 str(first_step_scenario(scenario, Path(out))), "--out",
+                 str(Path(out) / "first"), "--no-progress", "--no-figures"]
         timed(sim)  # warm the numba cache once, as a user's second run would
         for _ in range(args.repeats):
-            ours.append(timed(sim))
+            ours.append(timed_phases(sim, stamps))
             theirs.append(timed([sys.executable, "-c", JSBSIM_300S]))
-    a, b = statistics.median(ours), statistics.median(theirs)
+            f = timed_phases(first, stamps)
+            firsts.append(f["total"] - f["writing: CSV, JSON"] - f["exit"])
+    a, b = statistics.median(o["total"] for o in ours), statistics.median(theirs)
     print(f"repeats {args.repeats}, 300 s of flight per process")
     print(f"ours, f16-gcs simulate (closed loop): {a:6.2f} s wall, real-time factor {300 / a:.1f}")
+    for phase in [p for p, _ in PHASES] + ["exit"]:
+        print(f"  {phase:40s}: {statistics.median(o[phase] for o in ours):6.2f} s")
     print(f"JSBSim F-16 open loop              : {b:6.2f} s wall, real-time factor {300 / b:.1f}")
     print(f"ratio JSBSim / ours                : {b / a:6.2f}  (goal >= 1)")
+    print(f"time to the first step (warm, 10 ms flight, process start to flown): "
+          f"{statistics.median(firsts):.2f} s (goal <= 0.5)")
     if args.aircraft > 0:
         batch(args.aircraft, args.seconds, args.threads)
 

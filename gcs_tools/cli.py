@@ -43,16 +43,35 @@ EXIT_BAD_INPUT = 2
 """Bad scenario or arguments (argparse uses 2 as well)."""
 
 
+TIMINGS_ENV = "F16_GCS_TIMINGS"
+"""Environment variable: a file path to which ``simulate`` writes the wall-clock times
+(``time.time()`` [s]) at which it entered ``main`` (``"main"``), had its scenario loaded
+(``"loaded"``: the imports of the plant, the laws and numba done), had flown it
+(``"flown"``: trim, numba's cache loads, every control step, the metrics) and had written
+its outputs (``"written"``), as JSON; the benchmark's breakdown
+(``benchmarks/bench_closed_loop.py``). Unset: nothing is timed or written."""
+
+
+def _stamp(stamps: dict[str, float] | None, what: str) -> None:
+    if stamps is not None:
+        import time
+
+        stamps[what] = time.time()
+
+
 def _simulate(args: argparse.Namespace) -> int:
     from gcs_tools.flight.startup import preload_blas_for_numba
 
+    stamps = getattr(args, "stamps", None)
     preload_blas_for_numba()  # before numba's first call: numba without scipy.linalg
     from gcs_tools.flight.scenario import ScenarioError, load_scenario
     from gcs_tools.flight.simulate import SimulationError, simulate, write_outputs
 
     try:
         scenario = load_scenario(args.scenario)
+        _stamp(stamps, "loaded")
         result = simulate(scenario, progress=not args.no_progress)
+        _stamp(stamps, "flown")
     except ScenarioError as e:
         print(f"f16-gcs simulate: invalid scenario:\n{e}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -63,6 +82,12 @@ def _simulate(args: argparse.Namespace) -> int:
             print(f"partial record ({e.result.rows} rows) written to {out}", file=sys.stderr)
         return EXIT_FAILED
     out = write_outputs(result, args.out, figures=not args.no_figures)
+    _stamp(stamps, "written")
+    if stamps is not None:
+        import json
+        import os
+
+        Path(os.environ[TIMINGS_ENV]).write_text(json.dumps(stamps) + "\n", encoding="utf-8")
     print(f"{scenario.name}: {result.rows} steps ({scenario.duration_s:g} s) -> {out}")
     if scenario.expect:
         from gcs_tools.flight.live_run import check_expectations, offline_series, write_report
@@ -295,8 +320,15 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import os
+
+    stamps: dict[str, float] | None = None
+    if os.environ.get(TIMINGS_ENV):
+        stamps = {}
+        _stamp(stamps, "main")
     parser = _parser()
     args = parser.parse_args(argv)
+    args.stamps = stamps
     if getattr(args, "func", None) is None:
         parser.print_help()
         return EXIT_OK
