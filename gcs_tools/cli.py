@@ -332,7 +332,22 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help()
         return EXIT_OK
-    return int(args.func(args))
+    code = int(args.func(args))
+    if argv is None and args.func is _simulate:
+        _before_exit()
+    return code
+
+
+def _before_exit() -> None:
+    """The process ends when ``main`` returns (its own command line, ``argv is None``):
+    spare the interpreter's finalization the garbage collector's passes over every object
+    (numba's and pydantic's included: ~0.4 s of CPU after a 300 s ``simulate``, more than
+    the CSV). Everything ``simulate`` writes is closed by then; objects are still freed by
+    reference counting, only cycles are left to the end of the process."""
+    import gc
+
+    gc.disable()
+    gc.freeze()
 
 
 if __name__ == "__main__":
