@@ -82,9 +82,18 @@ print(f"{n} {ok} {steps} {wall} {py_rate}")
 """
 
 
+def process_env(**extra: str) -> dict[str, str]:
+    """The benchmark's processes' environment: this one, with bytecode caching on (a shell
+    with ``PYTHONDONTWRITEBYTECODE`` set would have every process compile the project's
+    sources again, ~0.1 s; an installed package has its ``.pyc``), plus ``extra``."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return env | extra
+
+
 def timed(cmd: list[str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env=process_env())
     return time.perf_counter() - t0
 
 
@@ -95,7 +104,7 @@ PHASES = (("start-up: interpreter, CLI import", "main"), ("start-up: imports, sc
 def timed_phases(cmd: list[str], stamps: Path) -> dict[str, float]:
     """Wall time of ``cmd`` (an ``f16-gcs simulate``) split at its ``F16_GCS_TIMINGS``
     stamps: ``{phase: seconds}`` in :data:`PHASES` order, plus ``"exit"`` and ``"total"``."""
-    env = dict(os.environ, F16_GCS_TIMINGS=str(stamps))
+    env = process_env(F16_GCS_TIMINGS=str(stamps))
     t0 = time.time()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                    env=env)
@@ -139,7 +148,8 @@ def main() -> None:
         first = [sys.executable, "-m", "gcs_tools.cli", "simulate",
                  str(first_step_scenario(scenario, Path(out))), "--out",
                  str(Path(out) / "first"), "--no-progress", "--no-figures"]
-        timed(sim)  # warm the numba cache once, as a user's second run would
+        timed(sim)  # warm the numba cache (and .pyc) once, as a user's second run would
+        timed(first)
         for _ in range(args.repeats):
             ours.append(timed_phases(sim, stamps))
             theirs.append(timed([sys.executable, "-c", JSBSIM_300S]))
