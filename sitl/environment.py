@@ -326,6 +326,7 @@ class PlantEnvironment:
                  control_period_s: float, span_m: float) -> None:
         d = env.disturbances
         self.params = params
+        self._caller_params = params
         self._dt = plant_dt_s
         self._steps = 0
         turbulence_seq, sensor_seq = np.random.SeedSequence(d.seed).spawn(2)
@@ -401,16 +402,49 @@ class PlantEnvironment:
         advanced (and held) per step."""
         for _ in range(n_steps):
             self._apply_faults(self._steps * self._dt)
-            if self._first_air_taken:
-                self._first_air_taken = False  # the first step flies initial_state's air
-            elif self.sky is not None:
-                q = x[6:10]
-                y = pl.plant_outputs(x, self.inputs(u), self.params)
-                wind, rates = self.sky.step(-x[2], y[pl.Y_VT], q)
-                self._wind[:3], self._wind[3:] = wind, rates
+            self.next_air(x, u)
             x = pl.plant_advance(x, self.inputs(u), self._dt, 1, self.params)
             self._steps += 1
         return x
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time of the next plant step [s] (``steps x dt``)."""
+        return self._steps * self._dt
+
+    def next_air(self, x: np.ndarray, u: np.ndarray) -> None:
+        """Draw the air held over the next plant step from the state ``x`` at its start
+        (the first step flies :meth:`initial_state`'s air instead). Shared with the JSBSim
+        plant (``sitl.jsbsim.environment``), which steps itself and calls :meth:`stepped`."""
+        if self._first_air_taken:
+            self._first_air_taken = False  # the first step flies initial_state's air
+        elif self.sky is not None:
+            q = x[6:10]
+            y = pl.plant_outputs(x, self.inputs(u), self.params)
+            wind, rates = self.sky.step(-x[2], y[pl.Y_VT], q)
+            self._wind[:3], self._wind[3:] = wind, rates
+
+    def stepped(self) -> None:
+        """One plant step flown outside :meth:`advance` (the JSBSim plant)."""
+        self._steps += 1
+
+    @property
+    def gust_rates_rps(self) -> np.ndarray:
+        """Angular velocity of the air mass p_g, q_g, r_g over the last step, body [rad/s]."""
+        return self._wind[3:].copy()
+
+    def due_faults(self, t_s: float) -> list[ActuatorFault]:
+        """The actuator faults that start at or before ``t_s`` [s] and were not yet due."""
+        due = []
+        while (self._next_fault < len(self._faults)
+               and self._faults[self._next_fault].start_s <= t_s + 1e-9):
+            due.append(self._faults[self._next_fault])
+            self._next_fault += 1
+        return due
+
+    def override_command(self, surface: str, position_rad: float) -> None:
+        """From now on the ``surface``'s command is ``position_rad`` (a stuck-at fault)."""
+        self._override[1 + SURFACES.index(surface)] = position_rad
 
     def set_air(self, wind: SteadyWind, turbulence: TurbulenceConfig | None) -> None:
         """A live change (``sitl.simparams``): from the next step on, the steady wind is
@@ -436,24 +470,27 @@ class PlantEnvironment:
     def datagram(self, time_usec: int, x: np.ndarray, u: np.ndarray, seq: int, sysid: int,
                  compid: int, session_id: int = 0) -> bytes:
         """The published sample: true values at (x, u, wind), then the sensor errors."""
-        v = frame_values(x, self.inputs(u), self.params)
+        return self.publish(time_usec, frame_values(x, self.inputs(u), self.params), seq,
+                            sysid, compid, session_id)
+
+    def publish(self, time_usec: int, v: np.ndarray, seq: int, sysid: int, compid: int,
+                session_id: int = 0) -> bytes:
+        """The frame of the true values ``v`` (``sitl.sensors`` layout) as the sensors give
+        it: errors, GPS timing and delay (the one sensor path of both plants)."""
         if self.sensors is not None:
             v = self.sensors.apply(v)
         return datagram_from_values(time_usec, v, seq, sysid, compid, session_id)
 
     def _apply_faults(self, t_s: float) -> None:
-        while (self._next_fault < len(self._faults)
-               and self._faults[self._next_fault].start_s <= t_s + 1e-9):
-            f = self._faults[self._next_fault]
-            self._next_fault += 1
-            if self._next_fault == 1:
+        for f in self.due_faults(t_s):
+            if self.params is self._caller_params:
                 self.params = self.params.copy()  # never touch the caller's parameters
             rate, gain, eff = _SURFACE_C[f.surface]
             if f.kind == "stuck" and f.position_deg is None:
                 self.params[rate] = 0.0
             elif f.kind == "stuck":
                 assert f.position_deg is not None
-                self._override[1 + SURFACES.index(f.surface)] = f.position_deg * DEG_TO_RAD
+                self.override_command(f.surface, f.position_deg * DEG_TO_RAD)
             elif f.kind == "effectiveness":
                 assert f.scale is not None
                 self.params[eff] *= f.scale

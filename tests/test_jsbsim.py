@@ -19,6 +19,7 @@ from gcs_tools.flight.scenario import ScenarioError, parse_scenario
 from gcs_tools.flight.simulate import simulate, write_outputs
 from sitl.jsbsim.aircraft import AIRCRAFT_NAME, derived_aircraft_xml, jsbsim_root
 from sitl.jsbsim.environment import N_JSBSIM_INPUT, JsbsimEnvironment, jsbsim_outputs
+from sitl.jsbsim.model_error import AERO_RATE_PROPERTY
 from sitl.jsbsim.plant import E_AZ, JsbsimError
 from sitl.mass import MassProperties
 from sitl.plant import (
@@ -64,15 +65,26 @@ def test_derived_aircraft_has_our_fcs_and_none_of_jsbsims() -> None:
     names = {c.get("name") for c in fcs.iter("actuator")}
     assert {"fcs/sitl-elevator-actuator", "fcs/sitl-aileron-actuator",
             "fcs/sitl-rudder-actuator", "fcs/sitl-lef-actuator"} <= names
+    declared = {p.text: float(p.get("value", "nan")) for p in fcs.findall("property")}
     for a in fcs.iter("actuator"):
         if a.get("name", "").endswith(("elevator-actuator", "aileron-actuator",
                                        "rudder-actuator")):
-            assert float(a.findtext("lag", "nan")) == 20.2
-    # no fly-by-wire PID of JSBSim's left; the aerodynamics are the installed file's
+            assert declared[a.findtext("lag")] == 20.2  # an input a fault can change
+    # no fly-by-wire PID of JSBSim's left; the aerodynamics are the installed file's, but
+    # for the rates they read: relative to the air mass's rotation (angular gusts)
     assert not [c for c in fcs.iter() if c.tag == "pid"]
     ours_aero, installed_aero = (root.find("aerodynamics"),
                                  ET.parse(source).getroot().find("aerodynamics"))
     assert ours_aero is not None and installed_aero is not None
+    routed = [f for f in ours_aero.findall("function")
+              if f.get("name") in AERO_RATE_PROPERTY.values()]
+    assert len(routed) == 3
+    for f in routed:
+        ours_aero.remove(f)
+    for e in ours_aero.iter():
+        for axis, name in AERO_RATE_PROPERTY.items():
+            if e.text == name:
+                e.text = f"velocities/{axis}-aero-rad_sec"
     assert ET.tostring(ours_aero) == ET.tostring(installed_aero)
     assert not (Path(__file__).resolve().parents[1] / "sitl" / "jsbsim" / "f16.xml").exists()
 
@@ -201,8 +213,6 @@ def test_scenario_key_is_checked() -> None:
         parse_scenario({**SHORT, "aircraft": {"plant": "x-plane"}})
     with pytest.raises(ScenarioError, match="JSBSim's own"):
         parse_scenario({**SHORT, "aircraft": {"plant": "jsbsim", "xcg": 0.3}})
-    with pytest.raises(ScenarioError, match="disturbances"):
-        parse_scenario({**SHORT, "disturbances": {"wind": {"speed_mps": 5.0}}})
     # the default plant's record does not name it (byte-identical to before)
     assert "plant" not in parse_scenario({**SHORT, "aircraft": {}}).aircraft.model_dump()
 
@@ -211,7 +221,6 @@ def test_serve_refuses_what_the_jsbsim_plant_does_not_carry(capsys) -> None:
     from sitl.cli import main as sitl_main
 
     base = ["serve", "--plant", "jsbsim", "--altitude-m", "4500", "--airspeed-mps", "175"]
-    for extra in (["--xcg", "0.3"], ["--aero", "lofi"], ["--wind-mps", "5"],
-                  ["--turn-rate-deg-s", "3"]):
+    for extra in (["--xcg", "0.3"], ["--aero", "lofi"], ["--turn-rate-deg-s", "3"]):
         assert sitl_main(base + extra) == 2, extra
         assert "--plant jsbsim" in capsys.readouterr().err

@@ -130,7 +130,7 @@ class Aircraft(BaseModel):
     plant: Literal["tp1538", "jsbsim"] = "tp1538"
     """The plant: ours (NASA TP-1538 data) or JSBSim's F-16 (``sitl.jsbsim``: its own
     aerodynamics, mass and CG, engine; ``aero`` and ``xcg`` must then stay at their
-    defaults, and ``disturbances:``/``uncertainty:`` are not carried yet)."""
+    defaults: ``uncertainty:`` moves its CG, ``sitl.jsbsim.model_error``)."""
 
     @model_validator(mode="after")
     def _jsbsim_own(self) -> Aircraft:
@@ -454,13 +454,6 @@ class Scenario(BaseModel):
         """The two sections as the plant's ``sitl.environment.Environment``."""
         return Environment(disturbances=self.disturbances or Disturbances(),
                            uncertainty=self.uncertainty or Uncertainty())
-
-    @model_validator(mode="after")
-    def _plant_environment(self) -> Scenario:
-        if self.aircraft.plant == "jsbsim" and self.disturbed:
-            raise ValueError("aircraft.plant: jsbsim does not carry disturbances: or "
-                             "uncertainty: yet (fly them on the tp1538 plant)")
-        return self
 
     @model_validator(mode="after")
     def _ordered(self) -> Scenario:

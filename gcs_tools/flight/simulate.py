@@ -285,7 +285,8 @@ def trim_scenario(scenario: Scenario) -> tuple[np.ndarray, Any, float]:
         from sitl.jsbsim.environment import jsbsim_trim
 
         try:
-            params, tr = jsbsim_trim(scenario.trim.altitude_m, scenario.trim.airspeed_mps)
+            params, tr = jsbsim_trim(scenario.trim.altitude_m, scenario.trim.airspeed_mps,
+                                     scenario.environment())
         except ValueError as e:
             raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}"
                                 ) from None
@@ -320,7 +321,8 @@ def plant_environment(scenario: Scenario, params: np.ndarray) -> Any:
     if scenario.aircraft.plant == "jsbsim":
         from sitl.jsbsim.environment import jsbsim_environment
 
-        return jsbsim_environment(scenario.trim.altitude_m, scenario.trim.airspeed_mps, params)
+        return jsbsim_environment(scenario.trim.altitude_m, scenario.trim.airspeed_mps, params,
+                                  scenario.environment())
     if not scenario.disturbed:
         return None
     from sitl.environment import PlantEnvironment

@@ -33,6 +33,14 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from sitl.actuators import LEF_LAG_POLE_RPS, ActuatorLimits
+from sitl.jsbsim.model_error import (
+    GUST_RATE_PROPERTY,
+    AircraftError,
+    apply_aero_error,
+    apply_mass_error,
+    route_gust_rates,
+    thrust_error_reaction,
+)
 from sitl.units import DEG_TO_RAD
 
 AIRCRAFT_NAME = "f16sitl"
@@ -72,20 +80,46 @@ def _clip(parent: ET.Element, lo: float, hi: float) -> None:
 
 
 def _surface_channel(fcs: ET.Element, name: str, sign: float, max_rad: float,
-                     rate_rps: float, lag_rps: float) -> None:
-    """``fcs/<name>-cmd-norm`` x limit (signed), clipped, then the actuator on
-    ``fcs/<name>-pos-rad``."""
+                     rate_rps: float, lag_rps: float, effectiveness: float) -> None:
+    """``fcs/<name>-cmd-norm`` x limit (signed), clipped, then the actuator (its lag and
+    rate limit read from ``sitl/<name>-lag-rps`` and ``sitl/<name>-rate-rps``, so that a
+    fault changes them in flight) on ``fcs/sitl-<name>-actuator`` (the surface position),
+    then times ``sitl/<name>-effectiveness`` on ``fcs/<name>-pos-rad`` (the deflection the
+    aerodynamic tables see: ``sitl.plant.ModelError``'s surface effectiveness)."""
+    _property(fcs, surface_property(name, "lag-rps"), lag_rps)
+    _property(fcs, surface_property(name, "rate-rps"), rate_rps)
+    _property(fcs, surface_property(name, "effectiveness"), effectiveness)
     ch = _sub(fcs, "channel", name=name)
     g = _sub(ch, "pure_gain", name=f"fcs/sitl-{name}-cmd-rad")
     _sub(g, "input", f"fcs/{name}-cmd-norm")
     _sub(g, "gain", repr(sign * max_rad))
     _clip(g, -max_rad, max_rad)
-    a = _sub(ch, "actuator", name=f"fcs/sitl-{name}-actuator")
+    a = _sub(ch, "actuator", name=actuator_property(name))
     _sub(a, "input", f"fcs/sitl-{name}-cmd-rad")
-    _sub(a, "lag", repr(lag_rps))
-    _sub(a, "rate_limit", repr(rate_rps))
+    _sub(a, "lag", surface_property(name, "lag-rps"))
+    _sub(a, "rate_limit", surface_property(name, "rate-rps"))
     _clip(a, -max_rad, max_rad)
-    _sub(a, "output", f"fcs/{name}-pos-rad")
+    seen = _sub(ch, "fcs_function", name=f"fcs/sitl-{name}-seen-rad")
+    prod = _sub(_sub(seen, "function"), "product")
+    _sub(prod, "property", actuator_property(name))
+    _sub(prod, "property", surface_property(name, "effectiveness"))
+    _sub(seen, "output", f"fcs/{name}-pos-rad")
+
+
+def surface_property(surface: str, what: str) -> str:
+    """Our input property ``sitl/<surface>-<what>`` (``lag-rps``, ``rate-rps``,
+    ``effectiveness``) of a surface channel."""
+    return f"sitl/{surface}-{what}"
+
+
+def actuator_property(surface: str) -> str:
+    """The surface position [rad] (JSBSim's sign): the actuator's output."""
+    return f"fcs/sitl-{surface}-actuator"
+
+
+def _property(parent: ET.Element, name: str, value: float) -> None:
+    """A property declared with its initial value (JSBSim's ``<property value=...>``)."""
+    _sub(parent, "property", name, value=repr(float(value)))
 
 
 def _lef_channel(fcs: ET.Element, lim: ActuatorLimits) -> None:
@@ -137,46 +171,67 @@ def _fixed_channel(fcs: ET.Element) -> None:
         _sub(sw, "output", prop)
 
 
-def bypassed_fcs(lim: ActuatorLimits) -> ET.Element:
+def bypassed_fcs(lim: ActuatorLimits, error: AircraftError | None = None) -> ET.Element:
     """Our ``<flight_control>``: see the module docstring."""
+    error = error or AircraftError()
     fcs = _el("flight_control", name="f16-sitl direct surfaces")
     k = lim.surface_bandwidth_rps
+    e = error.aero
+    for axis in "pqr":
+        _property(fcs, GUST_RATE_PROPERTY[axis], 0.0)
     _surface_channel(fcs, "elevator", 1.0, lim.elevator_max_deg * DEG_TO_RAD,
-                     lim.elevator_rate_deg_s * DEG_TO_RAD, k)
+                     lim.elevator_rate_deg_s * DEG_TO_RAD, k, e.elevator)
     _surface_channel(fcs, "aileron", -1.0, lim.aileron_max_deg * DEG_TO_RAD,
-                     lim.aileron_rate_deg_s * DEG_TO_RAD, k)
+                     lim.aileron_rate_deg_s * DEG_TO_RAD, k, e.aileron)
     _surface_channel(fcs, "rudder", 1.0, lim.rudder_max_deg * DEG_TO_RAD,
-                     lim.rudder_rate_deg_s * DEG_TO_RAD, k)
+                     lim.rudder_rate_deg_s * DEG_TO_RAD, k, e.rudder)
     _lef_channel(fcs, lim)
     _fixed_channel(fcs)
     return fcs
 
 
-def derived_aircraft_xml(source: Path, lim: ActuatorLimits) -> bytes:
-    """The text of the derived aircraft file from the installed ``source`` f16.xml."""
+def derived_aircraft_xml(source: Path, lim: ActuatorLimits,
+                         error: AircraftError | None = None,
+                         empty_inertia: tuple[float, ...] | None = None) -> bytes:
+    """The text of the derived aircraft file from the installed ``source`` f16.xml, with
+    the model error ``error`` (``sitl.jsbsim.model_error``; ``empty_inertia``: the empty
+    aircraft's ixx, iyy, izz, ixz that give its inertia error)."""
+    error = error or AircraftError()
     tree = ET.parse(source)
     root = tree.getroot()
     old = root.find("flight_control")
-    if old is None:
-        raise ValueError(f"{source}: no <flight_control> element to replace")
+    aero = root.find("aerodynamics")
+    if old is None or aero is None:
+        raise ValueError(f"{source}: no <flight_control> to replace or no <aerodynamics>")
     index = list(root).index(old)
     root.remove(old)
-    root.insert(index, bypassed_fcs(lim))
+    root.insert(index, bypassed_fcs(lim, error))
     for e in list(root):
         if e.tag == "system" or e.tag == "external_reactions":
             root.remove(e)
+    route_gust_rates(aero)
+    apply_aero_error(aero, error.aero)
+    chord_ft = float(root.findtext("metrics/chord", "nan"))
+    apply_mass_error(root, error, chord_ft * 12.0, empty_inertia)
+    if error.aero.thrust != 1.0:
+        root.insert(list(root).index(aero), thrust_error_reaction(root, error.aero.thrust))
     root.set("name", AIRCRAFT_NAME)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)
 
 
-def write_derived_aircraft(directory: Path, lim: ActuatorLimits | None = None) -> Path:
+def write_derived_aircraft(directory: Path, lim: ActuatorLimits | None = None,
+                           error: AircraftError | None = None,
+                           empty_inertia: tuple[float, ...] | None = None) -> Path:
     """Write ``directory/aircraft/f16sitl/f16sitl.xml``; returns ``directory/aircraft`` (the
     aircraft path to give JSBSim)."""
     lim = lim or ActuatorLimits()
-    source = jsbsim_root() / "aircraft" / SOURCE_AIRCRAFT / f"{SOURCE_AIRCRAFT}.xml"
     out = directory / "aircraft" / AIRCRAFT_NAME
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"{AIRCRAFT_NAME}.xml").write_bytes(derived_aircraft_xml(source, lim))
+    (out / f"{AIRCRAFT_NAME}.xml").write_bytes(
+        derived_aircraft_xml(source_aircraft(), lim, error, empty_inertia))
     return directory / "aircraft"
 
 
+def source_aircraft() -> Path:
+    """The installed ``f16.xml``."""
+    return jsbsim_root() / "aircraft" / SOURCE_AIRCRAFT / f"{SOURCE_AIRCRAFT}.xml"

@@ -16,11 +16,14 @@ logged (x, inputs) row as well as live.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from sitl import plant as pl
+from sitl.environment import Environment, PlantEnvironment, Uncertainty
+from sitl.jsbsim.model_error import XCG_REFERENCE, AircraftError
 from sitl.jsbsim.plant import (
     E_AX,
     E_AY,
@@ -47,10 +50,13 @@ from sitl.sensors import (
     V_QBAR,
     V_TEMP,
     V_THRUST,
-    datagram_from_values,
     frame_values,
 )
 from sitl.trim import TrimResult, TrimTarget
+from sitl.units import DEG_TO_RAD, FT_TO_M
+
+CONTROL_PERIOD_S = 0.01
+"""The lockstep control period [s] (``sitl.server.ServerConfig.control_period_us``)."""
 
 N_JSBSIM_INPUT = pl.N_INPUT + N_EXTRAS
 """Length of a JSBSim plant's inputs: controls, still-air wind and gust rates, extras."""
@@ -87,16 +93,29 @@ def jsbsim_values(x: np.ndarray, u: np.ndarray, params: np.ndarray) -> np.ndarra
 
 
 class JsbsimEnvironment:
-    """JSBSim's F-16 trimmed at a condition, driven through the env-like interface."""
+    """JSBSim's F-16 trimmed at a condition, driven through the env-like interface, in the
+    sky, sensors, faults and model error of ``environment`` (module docstring)."""
 
     def __init__(self, target: TrimTarget, params: np.ndarray,
-                 config: JsbsimConfig | None = None) -> None:
+                 config: JsbsimConfig | None = None, environment: Environment | None = None,
+                 control_period_s: float = CONTROL_PERIOD_S) -> None:
+        env = environment or Environment()
+        config = config or JsbsimConfig()
+        if env.uncertainty != Uncertainty():
+            config = replace(config, error=aircraft_error(env.uncertainty))
         self.params = params
         """Our plant's parameters: the kinematic outputs' arithmetic only."""
         self.plant = JsbsimPlant(config)
         self.trim: TrimResult = trim_jsbsim(target, self.plant, params)
+        span_m = float(self.plant.fdm["metrics/bw-ft"]) * FT_TO_M
+        self.air = PlantEnvironment(env, params, config.dt_s, control_period_s, span_m)
+        """The sky, the sensor channel and the fault schedule: ``sitl.environment``'s own
+        code, shared with our plant; JSBSim flies the air it draws."""
+        self._stepwise = self.air.sky is not None or bool(env.disturbances.actuator_faults)
+        """Step by step (the air and faults change per step), else a period at a time."""
         self._x = np.array(self.trim.state, dtype=float)
         self._extras = self.plant.extras()
+        self._started = False
 
     @property
     def active(self) -> bool:
@@ -104,17 +123,29 @@ class JsbsimEnvironment:
 
     @property
     def wind_ned_mps(self) -> np.ndarray:
-        """Still air (JSBSim's winds are not driven yet) [m/s]."""
-        return np.zeros(3)
+        """Air-mass velocity at the aircraft over the last step, NED [m/s] (JSBSim's
+        wind)."""
+        return self.air.wind_ned_mps
 
     def initial_state(self, x_trim: np.ndarray) -> np.ndarray:
+        """The trim (flown in still air) flown in the first step's air, as
+        ``PlantEnvironment.initial_state`` gives it: the same air-relative velocity,
+        ground velocity + C_bn w; JSBSim restarts there with its wind (once)."""
         self._check(x_trim)
+        if self.air.sky is not None and not self._started:
+            x = self.air.initial_state(self._x)
+            self.plant.start_in_air(x, self.trim.controls, self.air.wind_ned_mps,
+                                    self.air.gust_rates_rps)
+            self._x = self.plant.state()
+            self._extras = self.plant.extras()
+        self._started = True
         return self._x.copy()
 
     def inputs(self, u: np.ndarray) -> np.ndarray:
-        """``u`` (4 controls), still air, then the extras of the current step."""
+        """``u`` (4 controls, a stuck-at command in place), the wind and gust rates held
+        now, then the extras of the current step."""
         ext = np.zeros(N_JSBSIM_INPUT)
-        ext[:4] = u[:4]
+        ext[:pl.N_INPUT] = self.air.inputs(u)
         ext[pl.N_INPUT:] = self._extras
         return ext
 
@@ -122,17 +153,56 @@ class JsbsimEnvironment:
         return jsbsim_outputs(x, self.inputs(u), self.params)
 
     def advance(self, x: np.ndarray, u: np.ndarray, n_steps: int) -> np.ndarray:
+        """``n_steps`` JSBSim steps under controls ``u``; with a sky or faults, one at a time:
+        the faults due, the air drawn from the state at the start of the step (our
+        plant's order, ``PlantEnvironment.advance``), then JSBSim's step."""
         self._check(x)
         if not np.all(np.isfinite(u[:4])):
             raise ValueError(f"controls have non-finite entries: {u[:4].tolist()}")
-        self._x = self.plant.step(u, n_steps)
+        self._started = True
+        if not self._stepwise:
+            self._x = self.plant.step(u, n_steps)
+        else:
+            xk = self._x
+            for _ in range(n_steps):
+                self._apply_faults(self.air.time_s)
+                self.air.next_air(xk, u)
+                self.plant.set_air(self.air.wind_ned_mps, self.air.gust_rates_rps)
+                self.plant.set_controls(self.air.inputs(u))
+                self.plant.run(1)
+                self.air.stepped()
+                xk = self.plant.state()
+            self._x = xk
         self._extras = self.plant.extras()
         return self._x.copy()
 
     def datagram(self, time_usec: int, x: np.ndarray, u: np.ndarray, seq: int, sysid: int,
                  compid: int, session_id: int = 0) -> bytes:
+        """The sample through the sensor path of our plant (``PlantEnvironment.publish``):
+        JSBSim's values, then the sensor errors, GPS timing and delay."""
         v = jsbsim_values(x, self.inputs(u), self.params)
-        return datagram_from_values(time_usec, v, seq, sysid, compid, session_id)
+        return self.air.publish(time_usec, v, seq, sysid, compid, session_id)
+
+    def _apply_faults(self, t_s: float) -> None:
+        """``sitl.environment.ActuatorFault`` on the derived FCS: a frozen surface has rate
+        limit 0 (as on our plant), a stuck-at position replaces the command, the others
+        set the actuator's rate limit, lag or effectiveness input."""
+        for f in self.air.due_faults(t_s):
+            if f.kind == "stuck" and f.position_deg is None:
+                self.plant.set_surface(f.surface, "rate-rps", 0.0)
+            elif f.kind == "stuck":
+                assert f.position_deg is not None
+                self.air.override_command(f.surface, f.position_deg * DEG_TO_RAD)
+            elif f.kind == "effectiveness":
+                assert f.scale is not None
+                k = self.plant.surface_input(f.surface, "effectiveness")
+                self.plant.set_surface(f.surface, "effectiveness", k * f.scale)
+            elif f.kind == "rate_limit":
+                assert f.rate_deg_s is not None
+                self.plant.set_surface(f.surface, "rate-rps", f.rate_deg_s * DEG_TO_RAD)
+            else:
+                assert f.bandwidth_rps is not None
+                self.plant.set_surface(f.surface, "lag-rps", f.bandwidth_rps)
 
     def _check(self, x: np.ndarray) -> None:
         if not np.array_equal(np.asarray(x, dtype=float), self._x):
@@ -140,14 +210,29 @@ class JsbsimEnvironment:
                               "from the state it returned last")
 
 
-def jsbsim_environment(altitude_m: float, airspeed_mps: float, params: np.ndarray) -> Any:
-    """The JSBSim plant trimmed wings level at ``altitude_m``, ``airspeed_mps``."""
-    return JsbsimEnvironment(TrimTarget(altitude_m, airspeed_mps), params)
+def aircraft_error(u: Uncertainty) -> AircraftError:
+    """``uncertainty:`` as JSBSim's F-16's model error (``sitl.jsbsim.model_error``)."""
+    return AircraftError(
+        aero=pl.ModelError(cx=u.CX, cy=u.CY, cz=u.CZ, cl=u.Cl, cm=u.Cm, cn=u.Cn,
+                           cm_offset=u.Cm_offset, cn_offset=u.Cn_offset,
+                           elevator=u.elevator, aileron=u.aileron, rudder=u.rudder,
+                           thrust=u.thrust),
+        mass=u.mass, inertia=u.inertia, xcg=XCG_REFERENCE if u.xcg is None else u.xcg)
 
 
-def jsbsim_trim(altitude_m: float, airspeed_mps: float) -> tuple[np.ndarray, TrimResult]:
+def jsbsim_environment(altitude_m: float, airspeed_mps: float, params: np.ndarray,
+                       environment: Environment | None = None) -> Any:
+    """The JSBSim plant trimmed wings level at ``altitude_m``, ``airspeed_mps``, in
+    ``environment`` (None: still air, ideal sensors, no model error)."""
+    return JsbsimEnvironment(TrimTarget(altitude_m, airspeed_mps), params,
+                             environment=environment)
+
+
+def jsbsim_trim(altitude_m: float, airspeed_mps: float,
+                environment: Environment | None = None) -> tuple[np.ndarray, TrimResult]:
     """Our plant's default parameters (the kinematic outputs' arithmetic) and JSBSim's trim
-    at the condition (the same one :func:`jsbsim_environment` then starts from: the trim is
-    deterministic). Raises ``JsbsimError`` (a ValueError) when it cannot be trimmed."""
+    at the condition, of the aircraft with ``environment``'s model error (the same one
+    :func:`jsbsim_environment` then starts from: the trim is deterministic). Raises
+    ``JsbsimError`` (a ValueError) when it cannot be trimmed."""
     params = pl.build_params()
-    return params, jsbsim_environment(altitude_m, airspeed_mps, params).trim
+    return params, jsbsim_environment(altitude_m, airspeed_mps, params, environment).trim

@@ -49,8 +49,18 @@ from sitl.eom import euler_from_quat, quat_from_euler
 from sitl.jsbsim.aircraft import (
     AIRCRAFT_NAME,
     LEF_LAG_PROPERTY,
+    actuator_property,
     jsbsim_root,
+    source_aircraft,
+    surface_property,
     write_derived_aircraft,
+)
+from sitl.jsbsim.model_error import (
+    GUST_RATE_PROPERTY,
+    INERTIA_PROPERTIES,
+    AircraftError,
+    empty_inertia_for,
+    xml_inertia,
 )
 from sitl.state import N_STATE
 from sitl.units import DEG_TO_RAD, FT_TO_M, LBF_FT2_TO_PA, LBF_TO_N, M_TO_FT, SLUG_FT3_TO_KG_M3
@@ -90,6 +100,9 @@ class JsbsimConfig:
     """Geodetic latitude of the start point [deg]."""
     longitude_deg: float = 0.0
     """Longitude of the start point [deg]."""
+    error: AircraftError = AircraftError()
+    """Plant-only model error written into the derived aircraft (``sitl.jsbsim.
+    model_error``); the default is none."""
 
 
 def _radii(lat_rad: float) -> tuple[float, float]:
@@ -107,6 +120,35 @@ def engine_n2_range(root: Path) -> tuple[float, float]:
     return float(e.findtext("idlen2", "nan")), float(e.findtext("maxn2", "nan"))
 
 
+def _load_fdm(lim: ActuatorLimits, error: AircraftError,
+              empty_inertia: tuple[float, ...] | None, dt_s: float) -> Any:
+    """A ``jsbsim.FGFDMExec`` stepping ``dt_s`` with the derived aircraft loaded. The step
+    is set BEFORE the model is loaded: JSBSim's FCS components (actuator lags and rate
+    limits, filters) take their time step when they are built (``FGFCSComponent``'s
+    ``dt``), so a step set afterwards leaves them at JSBSim's default 1/120 s."""
+    import jsbsim
+
+    root = jsbsim_root()
+    fdm = jsbsim.FGFDMExec(str(root), None)
+    fdm.set_debug_level(0)
+    fdm.set_dt(dt_s)
+    with tempfile.TemporaryDirectory(prefix="f16sitl-jsbsim-") as tmp:
+        aircraft_path = write_derived_aircraft(Path(tmp), lim, error, empty_inertia)
+        fdm.set_aircraft_path(str(aircraft_path))
+        fdm.set_engine_path(str(root / "engine"))
+        fdm.set_systems_path(str(root / "systems"))
+        if not fdm.load_model(AIRCRAFT_NAME):
+            raise JsbsimError(f"JSBSim could not load the derived aircraft {AIRCRAFT_NAME}")
+    return fdm
+
+
+def _total_inertia(lim: ActuatorLimits, error: AircraftError) -> tuple[float, ...]:
+    """JSBSim's total ixx, iyy, izz, ixz at load [slug ft^2] of the aircraft with ``error``."""
+    fdm = _load_fdm(lim, error, None, 1.0 / 120.0)
+    fdm.run_ic()
+    return tuple(float(fdm[p]) for p in INERTIA_PROPERTIES)
+
+
 class JsbsimPlant:
     """One JSBSim F-16 (see the module docstring). Not thread-safe; one per run."""
 
@@ -118,17 +160,18 @@ class JsbsimPlant:
         self.config = config or JsbsimConfig()
         root = jsbsim_root()
         jsbsim.FGJSBBase().debug_lvl = 0  # no start-up banner on stdout
-        fdm = jsbsim.FGFDMExec(str(root), None)
-        fdm.set_debug_level(0)
-        with tempfile.TemporaryDirectory(prefix="f16sitl-jsbsim-") as tmp:
-            aircraft_path = write_derived_aircraft(Path(tmp), self.config.actuators)
-            fdm.set_aircraft_path(str(aircraft_path))
-            fdm.set_engine_path(str(root / "engine"))
-            fdm.set_systems_path(str(root / "systems"))
-            if not fdm.load_model(AIRCRAFT_NAME):
-                raise JsbsimError(f"JSBSim could not load the derived aircraft "
-                                  f"{AIRCRAFT_NAME}")
-        fdm.set_dt(self.config.dt_s)
+        error = self.config.error
+        empty_inertia = None
+        if error.inertia != 1.0:  # the total's point-mass and fuel parts, measured
+            nominal = _total_inertia(self.config.actuators, AircraftError())
+            scaled = _total_inertia(self.config.actuators, AircraftError(
+                mass=error.mass, xcg=error.xcg))
+            import xml.etree.ElementTree as ET
+
+            empty_inertia = empty_inertia_for(
+                error.inertia, xml_inertia(ET.parse(source_aircraft()).getroot()),
+                nominal, scaled)
+        fdm = _load_fdm(self.config.actuators, error, empty_inertia, self.config.dt_s)
         self.fdm: Any = fdm
         lim = self.config.actuators
         self._max_rad = (lim.elevator_max_deg * DEG_TO_RAD, lim.aileron_max_deg * DEG_TO_RAD,
@@ -169,9 +212,9 @@ class JsbsimPlant:
                                                                         - self._idle_n2)
         augment = max(float(f["fcs/throttle-pos-norm"]) - 1.0, 0.0)
         x[13] = 50.0 * n2_norm + 50.0 * augment
-        x[14] = float(f["fcs/elevator-pos-rad"])
-        x[15] = -float(f["fcs/aileron-pos-rad"])
-        x[16] = float(f["fcs/rudder-pos-rad"])
+        x[14] = float(f[actuator_property("elevator")])
+        x[15] = -float(f[actuator_property("aileron")])
+        x[16] = float(f[actuator_property("rudder")])
         x[17] = float(f["fcs/lef-pos-rad"])
         x[18] = float(f[LEF_LAG_PROPERTY])
         return x
@@ -185,13 +228,42 @@ class JsbsimPlant:
         e = np.empty(N_EXTRAS)
         for i, axis in enumerate("xyz"):  # FGAircraft's total: every force but gravity
             e[E_AX + i] = float(f[f"forces/fb{axis}-total-lbs"]) / m_slug * FT_TO_M
-        e[E_THRUST] = float(f["propulsion/engine/thrust-lbs"]) * LBF_TO_N
+        e[E_THRUST] = (float(f["propulsion/engine/thrust-lbs"]) * LBF_TO_N
+                       * self.config.error.aero.thrust)  # with model_error's reaction
         e[E_MACH] = float(f["velocities/mach"])
         e[E_QBAR] = float(f["aero/qbar-psf"]) * LBF_FT2_TO_PA
         e[E_PS] = float(f["atmosphere/P-psf"]) * LBF_FT2_TO_PA
         e[E_TEMP] = float(f["atmosphere/T-R"]) * (5.0 / 9.0)
         e[E_RHO] = float(f["atmosphere/rho-slugs_ft3"]) * SLUG_FT3_TO_KG_M3
         return e
+
+    def set_air(self, wind_ned_mps: np.ndarray, gust_rates_rps: np.ndarray) -> None:
+        """The air mass at the aircraft for the next steps: its velocity, NED [m/s], as
+        JSBSim's wind (``atmosphere/wind-*-fps``, the air mass's velocity, NED: FGWinds),
+        and its angular velocity p_g, q_g, r_g, body [rad/s] (``sitl.jsbsim.model_error``)."""
+        f = self.fdm
+        f["atmosphere/wind-north-fps"] = float(wind_ned_mps[0]) * M_TO_FT
+        f["atmosphere/wind-east-fps"] = float(wind_ned_mps[1]) * M_TO_FT
+        f["atmosphere/wind-down-fps"] = float(wind_ned_mps[2]) * M_TO_FT
+        for i, axis in enumerate("pqr"):
+            f[GUST_RATE_PROPERTY[axis]] = float(gust_rates_rps[i])
+
+    def set_surface(self, surface: str, what: str, value: float) -> None:
+        """A surface channel's ``lag-rps`` [1/s], ``rate-rps`` [rad/s] or
+        ``effectiveness`` [-] from now on (actuator faults)."""
+        if what not in ("lag-rps", "rate-rps", "effectiveness"):
+            raise ValueError(f"no surface input {what!r}")
+        self.fdm[surface_property(surface, what)] = float(value)
+
+    def surface_input(self, surface: str, what: str) -> float:
+        """The current value of :meth:`set_surface`'s input."""
+        return float(self.fdm[surface_property(surface, what)])
+
+    def run(self, n_steps: int) -> None:
+        """``n_steps`` JSBSim steps with the inputs as they are."""
+        for _ in range(n_steps):
+            if not self.fdm.run():
+                raise JsbsimError("JSBSim stopped (simulation/terminate)")
 
     def step(self, u: np.ndarray, n_steps: int) -> np.ndarray:
         """``n_steps`` JSBSim steps with ``u`` held; the new state."""
@@ -204,8 +276,9 @@ class JsbsimPlant:
     # -- initial condition and trim ---------------------------------------------------------
 
     def set_initial(self, x: np.ndarray, u: np.ndarray) -> None:
-        """Start JSBSim at our state ``x`` (attitude, body velocity and rates, altitude;
-        position at the start point) with controls ``u``, actuators and engine settled."""
+        """Start JSBSim at our state ``x`` (attitude, body velocity relative to the ground
+        and rates, altitude; position at the start point) with controls ``u``, actuators and
+        engine settled, in still air."""
         f = self.fdm
         phi, theta, psi = euler_from_quat(x[6], x[7], x[8], x[9])
         f["ic/lat-geod-rad"] = self._lat0
@@ -225,6 +298,25 @@ class JsbsimPlant:
             f.get_propulsion().get_steady_state()
             f.run_ic()  # forces again with the settled engine
         finally:
+            f.set_trim_status(False)
+
+    def start_in_air(self, x: np.ndarray, u: np.ndarray, wind_ned_mps: np.ndarray,
+                     gust_rates_rps: np.ndarray) -> None:
+        """:meth:`set_initial` at ``x`` (its ground velocity already the air's + the wind),
+        then the air mass set and every model run once without integrating, in trim mode
+        (actuators and the LEF filter settle on the air-relative alpha). JSBSim's initial
+        condition cannot carry a vertical wind from Python (``ic/vw-*-fps`` are read-only)
+        and ``run_ic`` resets FGWinds' wind to it, so the air comes after; the zero-length
+        step gives the integrators' derivative history the forces in that air."""
+        self.set_initial(x, u)
+        f = self.fdm
+        self.set_air(wind_ned_mps, gust_rates_rps)
+        f.set_trim_status(True)
+        f.suspend_integration()
+        try:
+            f.run()
+        finally:
+            f.resume_integration()
             f.set_trim_status(False)
 
     def accelerations(self) -> np.ndarray:
