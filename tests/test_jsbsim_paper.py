@@ -14,7 +14,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import pytest
 import yaml
 
 from gcs_tools.flight.scenario import parse_scenario
@@ -60,12 +59,10 @@ def test_attitude_alpha_beta_and_roll_rise_met_roll_overshoot_missed(tmp_path: P
     assert [round(s["step"]) for s in roll] == [45, -90, 45]
     for s in roll:
         assert s["rise_time_s"] <= TARGETS["roll_rise_s"], s
-        # the miss (README): 15.3 / 12.3 / 13.1 % against 3 %: JSBSim's F-16 gives 0.29 of
+        # the miss (README): 18.7 / 15.1 / 16.3 % against 3 %: JSBSim's F-16 gives 0.29 of
         # the on-board model's roll acceleration per aileron degree
-        assert 10.0 < s["overshoot_pct"] < 17.0, s
-    e = f.metrics["experiment"]
-    assert e["surfaces"]["aileron"]["position_limit_s"] == pytest.approx(0.01)  # the miss
-    assert e["rate_limit_total_s"] <= TARGETS["rate_limited_s"]
+        assert 14.0 < s["overshoot_pct"] < 20.0, s
+    check_surfaces(f)  # no surface on a position limit (with JSBSim's actuators at 5 ms)
 
 
 def test_load_factor_met_but_the_rise_by_0_02_s(tmp_path: Path) -> None:
@@ -85,3 +82,30 @@ def test_altitude_ramp_every_target_met(tmp_path: Path) -> None:
     f = _fly(doc, tmp_path)
     check_altitude(f)
     check_surfaces(f)
+
+
+JSBSIM_TUNING = {"RPF_ZETA": 2.0, "RPF_OMEGA": 7.0, "NZPF_OMEGA": 9.0}
+"""Documented MAVLink parameters that fix the misses on JSBSim's F-16 (README): a more
+damped, faster roll prefilter and a faster load-factor prefilter."""
+
+
+def test_documented_prefilter_parameters_fix_the_roll_and_nz_misses(tmp_path: Path) -> None:
+    doc = _jsbsim("paper-attitude", duration_s=10)  # the +45 and -90 deg roll steps
+    doc["commands"] = [c for c in doc["commands"] if c["at_s"] < 10]
+    doc["commands"][0]["params"] = JSBSIM_TUNING
+    f = _fly(doc, tmp_path / "attitude")
+    assert len(_steps(f, "roll")) == 2
+    for s in _steps(f, "roll"):
+        assert s["rise_time_s"] <= TARGETS["roll_rise_s"], s
+        assert s["overshoot_pct"] <= TARGETS["roll_overshoot_pct"], s
+    for s in _steps(f, "alpha"):
+        assert s["rise_time_s"] <= TARGETS["alpha_rise_s"], s
+        assert s["overshoot_pct"] <= TARGETS["alpha_overshoot_pct"], s
+    check_surfaces(f)
+    doc = _jsbsim("paper-load-factor", duration_s=5)  # the 3 g step
+    doc["commands"] = [c for c in doc["commands"] if c["at_s"] < 5]
+    doc["commands"][0]["params"] = JSBSIM_TUNING
+    f = _fly(doc, tmp_path / "load-factor")
+    (up,) = [s for s in _steps(f, "nz") if s["target"] == 3.0]
+    assert up["rise_time_s"] <= TARGETS["nz_rise_s"], up
+    assert up["overshoot_pct"] <= TARGETS["nz_overshoot_pct"], up

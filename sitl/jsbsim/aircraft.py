@@ -10,10 +10,15 @@ the autopilot's commands reach the surfaces the aerodynamic tables read:
 - ``fcs/elevator-cmd-norm``, ``fcs/aileron-cmd-norm``, ``fcs/rudder-cmd-norm`` (what
   JSBSim's trim adjusts) times the surface limit is the position command [rad], clipped to
   the limit, then JSBSim actuators with our lag (20.2 1/s) and rate limits
-  (``sitl.actuators.ActuatorLimits``) write ``fcs/elevator-pos-rad``,
-  ``fcs/aileron-pos-rad``, ``fcs/rudder-pos-rad``. Sign: JSBSim's positive aileron rolls
-  right (``Clda > 0``), ours rolls left (positive = right aileron down), so the aileron
-  command is negated on the way in (and the position on the way out, ``sitl.jsbsim.plant``).
+  (``sitl.actuators.ActuatorLimits``; read from the inputs ``sitl/<surface>-lag-rps`` and
+  ``-rate-rps``, which an actuator fault changes in flight) give the surface position
+  ``fcs/sitl-<surface>-actuator``, and that times ``sitl/<surface>-effectiveness`` (1 but
+  for model error or a loss-of-effectiveness fault) is ``fcs/elevator-pos-rad``,
+  ``fcs/aileron-pos-rad``, ``fcs/rudder-pos-rad``, which the aerodynamic tables read (the
+  deflection they see, as ``sitl.plant.ModelError`` defines it). Sign: JSBSim's positive
+  aileron rolls right (``Clda > 0``), ours rolls left (positive = right aileron down), so
+  the aileron command is negated on the way in (and the position on the way out,
+  ``sitl.jsbsim.plant``).
 - The leading-edge flap is the F-16's law, as in our plant (``sitl.actuators``): ``1.38
   (2 s + 7.25)/(s + 7.25) alpha - 9.05 qbar/ps + 1.45`` [deg] written as ``1.38 (2 alpha -
   x) ...`` with ``x`` the 7.25/(s+7.25) lag of alpha (a JSBSim actuator's lag, our state
@@ -25,6 +30,8 @@ the autopilot's commands reach the surfaces the aerodynamic tables read:
 - Trailing-edge flaps (flaperons), speed brake and landing gear stay retracted (our plant
   has none of them); the pushback and hook systems and the pushback external force are
   ground handling and are dropped.
+- The aerodynamics read the rates relative to the rotating air mass and carry the model
+  error (``sitl.jsbsim.model_error``).
 """
 
 from __future__ import annotations

@@ -8,9 +8,22 @@ the lockstep server (``sitl.server.PlantServer``'s ``environment``) and the offl
 The state ``x`` they hold is a mirror: JSBSim keeps its own state, and :meth:`advance`
 refuses an ``x`` that is not the one it returned last (a JSBSim plant cannot be set to an
 arbitrary state in mid-flight). The inputs are ``sitl.plant.N_INPUT`` long (controls, then
-a still air mass) followed by ``sitl.jsbsim.plant``'s extras, so that
-:func:`jsbsim_outputs` and :func:`jsbsim_values` give JSBSim's forces and air data from a
-logged (x, inputs) row as well as live.
+the wind and gust rates held over the step) followed by ``sitl.jsbsim.plant``'s extras, so
+that :func:`jsbsim_outputs` and :func:`jsbsim_values` give JSBSim's forces and air data
+from a logged (x, inputs) row as well as live.
+
+``disturbances:`` and ``uncertainty:`` (``sitl.environment``) are carried with our plant's
+own code where it is not the airframe's: a ``PlantEnvironment`` (:attr:`JsbsimEnvironment.
+air`) draws the sky per 5 ms step from the state at its start (steady wind, shear, Dryden
+turbulence, 1-cosine gusts), schedules the actuator faults and runs the sensor channel
+(errors, GPS rate and latency, delay) on JSBSim's values. JSBSim flies that air: the
+velocity as its wind (``atmosphere/wind-*-fps``), the angular gusts subtracted from the
+rates its aerodynamics reads (``sitl.jsbsim.model_error``); a run starts in the first
+step's air (``JsbsimPlant.start_in_air``). Faults set the derived FCS's inputs (rate limit
+0 for a frozen surface, the command for a stuck-at position, rate limit, lag,
+effectiveness); the model error is written into the derived aircraft before it is loaded
+and trimmed. Everything random comes from the run's seed, so a run is bit-reproducible and
+the lockstep server flies it bit for bit as the offline loop.
 """
 
 from __future__ import annotations
