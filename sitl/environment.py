@@ -441,6 +441,12 @@ class PlantEnvironment:
             v = self.sensors.apply(v)
         return datagram_from_values(time_usec, v, seq, sysid, compid, session_id)
 
+    def apply_faults_until(self, t_s: float) -> None:
+        """Apply now every fault that begins by ``t_s`` [s], as :meth:`advance` does before
+        a step at ``t_s`` (never undone; a fault is applied once). The launcher replays the
+        schedule with it to rebuild a UDP run's outputs with the parameters the plant flew."""
+        self._apply_faults(t_s)
+
     def _apply_faults(self, t_s: float) -> None:
         while (self._next_fault < len(self._faults)
                and self._faults[self._next_fault].start_s <= t_s + 1e-9):

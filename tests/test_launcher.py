@@ -242,3 +242,38 @@ def test_disturbed_offline_and_udp_are_byte_identical(tmp_path: Path, capsys) ->
     assert header[-7:] == ["wind_n_mps", "wind_e_mps", "wind_d_mps", "ground_speed_mps",
                            "course_deg", "north_m", "east_m"]
     assert _our_processes(str(tmp_path)) == []
+
+
+FAULTED = {
+    **SHORT,
+    "name": "short-launch-faulted",
+    "disturbances": {"actuator_faults": [
+        {"surface": "elevator", "kind": "effectiveness", "scale": 0.5, "start_s": 1.0},
+        {"surface": "aileron", "kind": "effectiveness", "scale": 0.7, "start_s": 2.003}]},
+}
+"""SHORT losing half its elevator effectiveness at 1 s (during the 3 g pull) and 30 % of its
+aileron's at 2.003 s (between two control steps): the forces, hence ``nz_g``, change."""
+
+
+def test_faulted_offline_and_udp_are_byte_identical(tmp_path: Path, capsys) -> None:
+    """The launcher rebuilds the outputs with the parameters the plant flew at each row (an
+    effectiveness fault changes the forces from the row after its plant step), not with the
+    fault-free ones: the faulted run's nz_g is the offline loop's."""
+    from gcs_tools.flight.launcher import params_by_row
+    from gcs_tools.flight.simulate import trim_scenario
+
+    scenario = parse_scenario(FAULTED)
+    params = trim_scenario(scenario)[0]
+    rows = params_by_row(scenario, params, 301)
+    changed = [k for k in range(1, 301) if rows[k] is not rows[k - 1]]
+    assert changed == [101, 201], changed  # the rows after plant steps 200 and 401
+    assert not np.array_equal(rows[101], params) and not np.array_equal(rows[201], rows[101])
+    scn = _write_yaml(tmp_path / "faulted.yaml", FAULTED)
+    offline = tmp_path / "offline"
+    write_outputs(simulate(scenario), offline, figures=False)
+    out = tmp_path / "udp"
+    assert gcs_main(["run", str(scn), "--launch", "--out", str(out), "--no-figures"]) == 0, \
+        capsys.readouterr().err
+    for name in ("timeseries.csv", "metrics.json"):
+        assert (out / name).read_bytes() == (offline / name).read_bytes(), name
+    assert _our_processes(str(tmp_path)) == []

@@ -663,7 +663,9 @@ def _fill_columns(scenario: Scenario, params: Any, p_cols: tuple[str, ...], pr: 
     nx = sum(1 for c in p_cols if c.startswith("x"))
     nu = sum(1 for c in p_cols if c.startswith("u"))  # controls, then the wind with a sky
     xs, us = pr[:, 1:1 + nx], pr[:, 1 + nx:1 + nx + nu]
-    ys = np.array([plant_outputs(x, u, params) for x, u in zip(xs, us, strict=True)])
+    row_params = params_by_row(scenario, params, n)
+    ys = np.array([plant_outputs(x, u, p)
+                   for x, u, p in zip(xs, us, row_params, strict=True)])
     a_index = {c: i for i, c in enumerate(a_cols)}
     val_cols = [(c, a_index[c]) for c in a_cols if c not in ("time_usec", "mode")]
     cols_t = ar.T
@@ -677,7 +679,7 @@ def _fill_columns(scenario: Scenario, params: Any, p_cols: tuple[str, ...], pr: 
 
     def row_by_row(k: int, row: Any) -> None:
         x, u = xs[k].copy(), us[k].copy()
-        fill_plant_columns(row, x, u, plant_outputs(x, u, params))
+        fill_plant_columns(row, x, u, plant_outputs(x, u, row_params[k]))
         if scenario.disturbed:
             fill_wind_columns(row, x, u[4:7] if nu > 4 else np.zeros(3))
         a = ar[k].tolist()
@@ -695,6 +697,34 @@ def _fill_columns(scenario: Scenario, params: Any, p_cols: tuple[str, ...], pr: 
             for j in range(n):
                 row_by_row(j, data[j])
             return
+
+
+def params_by_row(scenario: Scenario, params: Any, n: int) -> list[Any]:
+    """The plant parameters each of the first ``n`` rows was flown with: ``params``, changed
+    by the scenario's actuator faults from the row after the plant step at which each
+    begins -- what the plant's (and the offline loop's) ``PlantEnvironment.advance`` does,
+    replayed on an environment of the scenario's own (so that an ``effectiveness`` fault's
+    forces, hence ``nz_g``, are the offline loop's). Rows share the arrays of one fault
+    epoch."""
+    import numpy as np
+
+    from gcs_tools.flight.simulate import PLANT_STEPS_PER_PERIOD, plant_environment
+    from sitl.environment import PlantEnvironment
+    from sitl.plant import DEFAULT_PLANT_DT_S
+
+    faulted = scenario.disturbed and scenario.environment().disturbances.actuator_faults
+    env = plant_environment(scenario, params) if faulted else None
+    if not isinstance(env, PlantEnvironment):
+        return [params] * n
+    rows = [params] * min(n, 1)
+    current = params
+    for k in range(1, n):
+        # the last step before row k is step k * S - 1, taken at (k * S - 1) * dt
+        env.apply_faults_until((k * PLANT_STEPS_PER_PERIOD - 1) * DEFAULT_PLANT_DT_S)
+        if not np.array_equal(env.params, current):
+            current = env.params.copy()
+        rows.append(current)
+    return rows
 
 
 def _plant_block(block: Any, x: Any, u: Any, y: Any) -> None:
