@@ -190,6 +190,10 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
     loop = asyncio.get_running_loop()
     stop = stop if stop is not None else asyncio.Event()
     node = node if node is not None else make_node(config, time.time())
+    # compile (or load from numba's cache) the control kernels before the sockets exist: a
+    # cold cache otherwise stalls the first plant frame for seconds (tens when cold)
+    # while both sockets' buffers fill; the signing clocks follow at the first tick
+    node.core.warm_up()
     say = log if log is not None else (lambda s: print(s, file=sys.stderr, flush=True))
     transports: dict[str, asyncio.DatagramTransport] = {}
     errors = {"n": 0}

@@ -259,11 +259,12 @@ class AutopilotCore:
     # --- lifecycle -------------------------------------------------------------------
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) the control kernels now, on a synthetic
-        level-flight frame, leaving the core untouched (the soak harness runs it in a
-        process of its own before it starts the autopilot, so a cold cache cannot stall the
-        first frames while garbage fills the sockets; a cold compile takes tens of
-        seconds). Not called by the autopilot process itself: doing so there made a
-        signed DO_SET_MODE go unanswered in tests/test_signing_process.py, not explained."""
+        level-flight frame, leaving the core untouched: ``autopilot.app.serve`` calls it
+        before it opens its sockets, so a cold cache (a compile takes tens of seconds) cannot
+        stall the first frames while the sockets' buffers fill. (A signed DO_SET_MODE once
+        went unanswered in tests/test_signing_process.py after this was added: the test's
+        station had not read its socket for 3 s, its receive buffer was full and the kernel
+        dropped the ACK there -- a test artefact, not the warm-up; the test now drains it.)"""
         a = np.zeros(law.N_N)
         a[law.N_ALPHA], a[law.N_V], a[law.N_THETA] = 0.05, 200.0, 0.05
         a[law.N_ALT], a[law.N_FZ], a[law.N_THR], a[law.N_POWER] = 3000.0, -9.8, 0.3, 30.0

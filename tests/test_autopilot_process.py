@@ -467,3 +467,38 @@ def test_write_mode_map(tmp_path):
     assert json.loads(target.read_text()) == {
         "2": {"0": "STABILIZE"},
         "1": {"1": "ATTITUDE", "2": "PILOT", "3": "AUTOPILOT", "4": "MISSION"}}
+
+
+def test_the_autopilot_compiles_its_control_kernels_before_it_listens():
+    """``serve`` loads the control kernels before it binds its sockets (a cold numba cache
+    must not stall the first plant frames while the buffers fill): the warm-up comes before
+    the start-up line that gives the ground-station port, once."""
+    import asyncio
+
+    from autopilot.app import AppConfig, make_node, serve
+    from autopilot.mavlink.gcs.config import GcsConfig
+    from autopilot.mavlink.node import NodeConfig
+
+    config = AppConfig(node=NodeConfig(sim_addr=("127.0.0.1", free_udp_port()),
+                                       gcs=GcsConfig(targets=())))
+    node = make_node(config, time.time())
+    events: list[str] = []
+    warm_up = node.core.warm_up
+
+    def recorded() -> None:
+        events.append("warm_up")
+        warm_up()
+
+    node.core.warm_up = recorded  # type: ignore[method-assign]
+
+    async def run() -> int:
+        stop = asyncio.Event()
+
+        def log(line: str) -> None:
+            events.append("listening" if "ground-station port" in line else line)
+            stop.set()
+
+        return await serve(config, stop, node, log)
+
+    assert asyncio.run(run()) == 0
+    assert events == ["warm_up", "listening"]

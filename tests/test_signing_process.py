@@ -78,6 +78,16 @@ def _collect(c: mavutil.mavfile, seconds: float) -> list:
     return out
 
 
+def _drain(c: mavutil.mavfile) -> None:
+    """Read everything queued on ``c``'s socket. A station that has not read for seconds
+    has a full receive buffer (the autopilot streams telemetry at it: 212,992 bytes queued
+    after 3 s here), and the kernel drops what arrives next -- the ACK of the command it
+    sends now (seen: the signed DO_SET_MODE acted on, its ACK, STATUSTEXT, HEARTBEAT and
+    CURRENT_MODE lost at the station's socket, /proc/net/udp drops +4)."""
+    while c.recv_match(blocking=False) is not None:
+        pass
+
+
 def _wait(c: mavutil.mavfile, kind: str, pred=lambda m: True, timeout: float = 10.0):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -110,6 +120,7 @@ def test_pymavlink_with_and_without_the_key(processes, key_file, monkeypatch):
         modes = [m.custom_mode for m in seen if m.get_type() == "HEARTBEAT"]
         assert modes and set(modes) == {int(CustomMode.ATTITUDE)}
         # with the key: obeyed, and the answer is signed
+        _drain(good)  # its socket filled while the station without the key was watched
         good.mav.command_long_send(1, 1, mav.MAV_CMD_DO_SET_MODE, 0,
                                    mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                    int(CustomMode.AUTOPILOT), 0, 0, 0, 0, 0)
