@@ -10,7 +10,9 @@ module only moves bytes and calls :meth:`AutopilotNode.tick` every ``tick_s`` of
 With ``AppConfig.log_csv`` it also writes the node's step records (:data:`LOG_COLUMNS`, one
 row per flown frame, floats in ``repr`` form so they read back exactly); the launcher
 (``gcs_tools.flight.launcher``) merges that log with the plant's into the offline loop's CSV.
-ICMP "port unreachable" (a ground station not running yet) is ignored.
+ICMP "port unreachable" (a ground station not running yet) is ignored. At exit it prints its
+CPU time per plant datagram (first to last; one per step in lockstep), the figure
+``benchmarks/bench_lockstep.py`` reads.
 """
 
 from __future__ import annotations
@@ -222,8 +224,17 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
             if errors["n"] <= 3:
                 say(f"f16-autopilot: internal error (ignored): {exc!r}")
 
+    cpu: list[float] = []  # CPU time [s] at the first and at the last plant datagram
+    plant_datagrams = 0
+
     def on_plant(data: bytes, addr: Any) -> None:
+        nonlocal plant_datagrams
         guarded(lambda: node.feed_plant(data, addr, time.monotonic()))
+        plant_datagrams += 1
+        if len(cpu) < 2:
+            cpu.append(time.process_time())
+        else:
+            cpu[1] = time.process_time()
 
     def on_gcs(data: bytes, addr: Any) -> None:
         guarded(lambda: node.feed_gcs(data, addr, time.monotonic()))
@@ -263,6 +274,9 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
                 loop.remove_signal_handler(sig)
         for t in transports.values():
             t.close()
+        if len(cpu) == 2:  # the cost of a lockstep step here, whatever the machine's load
+            say(f"f16-autopilot: final: plant_datagrams={plant_datagrams} cpu_us/datagram="
+                f"{(cpu[1] - cpu[0]) / (plant_datagrams - 1) * 1e6:.1f}")
         if step_log is not None:
             step_log.write(node.take_records())
             step_log.write_commands(node.take_command_records())

@@ -16,11 +16,17 @@
 (c) ``--speed 1``: wall interval between consecutive plant frames at the built-in peer
     (p50 / p99 / max) and the drift of sim time against wall time.
 
-``--signed`` measures (d) instead: (b) unsigned and (b) with MAVLink 2 signing on the plant
-link (``f16-sitl serve --signing-key FILE``, the built-in peer verifying and signing with
-``autopilot.protocol.framesign``, or ``{key}`` in ``--peer-cmd`` replaced by the key file,
-e.g. ``f16-autopilot --sim {host}:{port} --sim-signing-key {key}``), interleaved, and the
-ratio signed / unsigned (goal >= 0.9).
+``--signed`` measures (d) instead: the plant link unsigned and signed with MAVLink 2 (``f16-sitl
+serve --signing-key FILE``), in interleaved pairs. The peer is the real thing by default:
+``f16-autopilot --sim {host}:{port} --gcs none`` (+ ``--sim-signing-key FILE`` when signed), its
+laws and its plant-link framing and signing (``autopilot.protocol.framesign``); ``--trim-peer``
+takes the built-in peer instead (the same framing and signing, no laws: the link's own cost,
+the harshest ratio), ``--peer-cmd`` any command (``{signing}`` is replaced by the signing
+option or nothing, ``{key}`` by the key file). Per pair: steps/s (plant's first to last step)
+and CPU time per step of both processes (the plant's final ``cpu_us/step``, the autopilot's
+``cpu_us/datagram``, the built-in peer's thread time), each the median over the pairs of
+signed / unsigned (CPU: unsigned / signed, so that both read "goal >= 0.9"). On a loaded machine
+the wall ratio is noise (the pairs spread over 0.5..1.5); the CPU ratio is the cost.
 
 Medians of R runs, (a) and (b) interleaved so that a drifting machine biases neither; the
 ratio is the median of the per-pair ratios. ``--pin same`` puts both processes of each pair
@@ -240,73 +246,101 @@ def trim_peer(sock: socket.socket, plant: tuple[str, int], stop_at_us: int,
             n += 1
 
 
+_CPU_RE = re.compile(r"cpu_us/(?:step|datagram)=([\d.]+)")
+AUTOPILOT_CMD = (f"{shlex.quote(sys.executable)} -m autopilot.cli --sim {{host}}:{{port}} "
+                 "--gcs none --gcs-listen 127.0.0.1:0 {signing}")
+"""The real peer of (d): ``f16-autopilot`` on the plant (``{signing}``: its plant-link key)."""
+
+
+def _cpu_us(text: str) -> float:
+    """The last ``cpu_us/step=`` / ``cpu_us/datagram=`` figure of a process's stderr."""
+    found = _CPU_RE.findall(text)
+    return float(found[-1]) if found else math.nan
+
+
 def bench_plant(steps: int, peer_cmd: str | None, cpus: set[int] | None = None,
                 key_file: Path | None = None, cpu: dict[str, float] | None = None) -> float:
     """Control steps per second of ``serve --speed max`` (on ``cpus``) for ``steps`` steps;
-    with ``key_file``, the plant link signed with it; ``cpu``: see :func:`trim_peer` (the
-    built-in peer only)."""
+    with ``key_file``, the plant link signed with it. ``cpu`` receives the CPU time per step
+    of the plant (``plant_us``, its final line) and of the peer (``peer_us``: the external
+    peer's final ``cpu_us/...`` line, the built-in peer's thread time)."""
     duration = f"{steps * 0.01:.2f}"
     signing = ("--signing-key", str(key_file)) if key_file is not None else ()
     plant = Plant("--speed", "max", "--duration-s", duration, "--quiet", *signing, cpus=cpus)
     if peer_cmd is not None:
         host, port = plant.addr
-        cmd = shlex.split(peer_cmd.format(host=host, port=port, key=key_file or ""))
-        peer = subprocess.Popen(cmd)  # the external peer runs wherever it is put
+        option = f"--sim-signing-key {shlex.quote(str(key_file))}" if key_file else ""
+        cmd = shlex.split(peer_cmd.format(host=host, port=port, key=key_file or "",
+                                          signing=option))
+        peer = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
         try:
             plant.wait(timeout=600)
         finally:
             peer.terminate()
-            peer.wait(10)
+            _, err = peer.communicate(timeout=30)
+        if cpu is not None:
+            cpu["plant_us"] = _cpu_us("".join(plant.lines))
+            cpu["peer_us"] = _cpu_us(err)
         return plant.final_rate()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((HOST, 0))
     sock.settimeout(10.0)
+    own: dict[str, float] = {}
     try:
         n, t_first, t_last = trim_peer(sock, plant.addr, steps * 10_000, key_file=key_file,
-                                       cpu=cpu, plant_pid=plant.proc.pid)
-        if cpu is not None:
-            cpu["steps"] = n
+                                       cpu=own, plant_pid=plant.proc.pid)
     finally:
         sock.close()
     plant.wait()
+    if cpu is not None:
+        cpu["plant_us"] = _cpu_us("".join(plant.lines))
+        cpu["peer_us"] = own["peer_s"] / n * 1e6
     return n / (t_last - t_first)
 
 
+def _runs(xs: list[float]) -> str:
+    return ", ".join(f"{x:.0f}" for x in xs)
+
+
 def bench_signed(runs: int, steps: int, peer_cmd: str | None, cpus: set[int] | None) -> None:
-    """(d): unsigned and signed plant links, interleaved; prints the medians and the ratio."""
+    """(d): unsigned and signed plant links in interleaved pairs (which of the two goes first
+    alternates); prints the medians and the per-pair ratios, wall and CPU."""
     import tempfile
 
+    rate: dict[bool, list[float]] = {False: [], True: []}
+    cost: dict[bool, list[dict[str, float]]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:
         key_file = Path(tmp) / "plant.key"
         key_file.write_text("bench lockstep signing passphrase\n")
-        plain: list[float] = []
-        signed: list[float] = []
-        cpu_plain: list[dict[str, float]] = []
-        cpu_signed: list[dict[str, float]] = []
-        for _ in range(runs):
-            cpu_plain.append({})
-            plain.append(bench_plant(steps, peer_cmd, cpus, cpu=cpu_plain[-1]))
-            cpu_signed.append({})
-            signed.append(bench_plant(steps, peer_cmd, cpus, key_file, cpu=cpu_signed[-1]))
-    ratios = [y / x for x, y in zip(plain, signed, strict=True)]
-    who = "built-in trim peer" if peer_cmd is None else f"peer {peer_cmd!r}"
+        for i in range(runs):
+            for signed in ((False, True) if i % 2 == 0 else (True, False)):
+                cost[signed].append({})
+                rate[signed].append(bench_plant(steps, peer_cmd, cpus,
+                                                key_file if signed else None,
+                                                cost[signed][-1]))
+    plain, signed_ = rate[False], rate[True]
+    ratios = [y / x for x, y in zip(plain, signed_, strict=True)]
+    who = ("built-in trim peer" if peer_cmd is None else "peer f16-autopilot"
+           if peer_cmd == AUTOPILOT_CMD else f"peer {peer_cmd!r}")
     print(f"(d) f16-sitl serve --speed max, {who}:\n"
-          f"    unsigned {statistics.median(plain):8.0f} steps/s  "
-          f"(runs: {', '.join(f'{x:.0f}' for x in plain)})\n"
-          f"    signed   {statistics.median(signed):8.0f} steps/s  "
-          f"(runs: {', '.join(f'{x:.0f}' for x in signed)})\n"
-          f"    ratio signed/unsigned = {statistics.median(ratios):.2f}  (goal >= 0.9; pairs: "
-          f"{', '.join(f'{r:.2f}' for r in ratios)})")
-    if peer_cmd is None:  # CPU per step (plant + peer): the cost, whatever the machine's load
-        def per_step(c: dict[str, float]) -> float:
-            return (c["plant_s"] + c["peer_s"]) / c["steps"] * 1e6
+          f"    unsigned {statistics.median(plain):8.0f} steps/s  (runs: {_runs(plain)})\n"
+          f"    signed   {statistics.median(signed_):8.0f} steps/s  (runs: {_runs(signed_)})\n"
+          f"    wall ratio signed/unsigned = {statistics.median(ratios):.2f}  (goal >= 0.9; "
+          f"pairs: {', '.join(f'{r:.2f}' for r in ratios)})")
 
-        u = [per_step(c) for c in cpu_plain]
-        s = [per_step(c) for c in cpu_signed]
-        cr = [a / b for a, b in zip(u, s, strict=True)]
-        print(f"    CPU per step, plant + peer: unsigned {statistics.median(u):.0f} us, signed "
-              f"{statistics.median(s):.0f} us; ratio unsigned/signed = "
-              f"{statistics.median(cr):.2f} (pairs: {', '.join(f'{r:.2f}' for r in cr)})")
+    def total(c: dict[str, float]) -> float:
+        return c["plant_us"] + c["peer_us"]
+
+    u = [total(c) for c in cost[False]]
+    s = [total(c) for c in cost[True]]
+    cr = [a / b for a, b in zip(u, s, strict=True)]
+    for name, key in (("plant", "plant_us"), ("peer", "peer_us")):
+        print(f"    CPU per step, {name:5s}: unsigned "
+              f"{statistics.median(c[key] for c in cost[False]):6.1f} us, signed "
+              f"{statistics.median(c[key] for c in cost[True]):6.1f} us")
+    print(f"    CPU per step, plant + peer: unsigned {statistics.median(u):.0f} us, signed "
+          f"{statistics.median(s):.0f} us; ratio unsigned/signed = {statistics.median(cr):.2f} "
+          f"(goal >= 0.9; pairs: {', '.join(f'{r:.2f}' for r in cr)})")
 
 
 def bench_jitter(seconds: float, cpus: set[int] | None = None) -> dict[str, float]:
@@ -344,6 +378,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="CPU placement of the two processes (default: not pinned)")
     ap.add_argument("--signed", action="store_true",
                     help="(d) only: the plant link unsigned vs signed (MAVLink 2 signing)")
+    ap.add_argument("--trim-peer", action="store_true",
+                    help="(d): the built-in trim peer rather than f16-autopilot")
     ap.add_argument("--_pong", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args._pong is not None:
@@ -358,7 +394,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.pin or 'unpinned'}, median of {runs} runs, {steps} exchanges each",
           flush=True)
     if args.signed:
-        bench_signed(runs, steps, args.peer_cmd, child)
+        peer = args.peer_cmd or (None if args.trim_peer else AUTOPILOT_CMD)
+        bench_signed(runs, steps, peer, child)
         return 0
     a: list[float] = []
     b: list[float] = []

@@ -3,7 +3,8 @@
 One non-blocking UDP socket bound to the listen address, watched with ``loop.add_reader``;
 every received datagram goes to the server, every datagram the server queues goes out of the
 same socket; one timer wakes the server at its next deadline; another prints the status line.
-SIGINT and SIGTERM stop the loop cleanly (exit 0, final status line). All decisions
+SIGINT and SIGTERM stop the loop cleanly (exit 0, final status line, which ends with the
+process's CPU time per control step, ``cpu_us/step``, first to last step). All decisions
 (lockstep, pacing, peer handling, holds) are the server's. With ``ServeConfig.log_csv`` every
 published sample's true state and applied controls are written as they go out (``time_usec,
 x0..x{n-1}, u0..u3``, floats in ``repr`` form: they read back exactly).
@@ -157,6 +158,8 @@ class _Runner:
         self._signing: asyncio.TimerHandle | None = None
         self.log = (StateLog(config.log_csv, config.log_binary) if config.log_csv is not None
                     else None)
+        self._cpu_first: tuple[int, float] | None = None  # (steps, CPU time [s]) at the first
+        self._cpu_last: tuple[int, float] | None = None  # ... and at the last step taken
 
     # -- socket and timer callbacks -------------------------------------------------------
 
@@ -179,7 +182,23 @@ class _Runner:
             except PlantDiverged as exc:
                 self._fail(exc)
                 return
+            if server.counters.steps != (0 if self._cpu_last is None else self._cpu_last[0]):
+                self._mark_cpu()  # a step was taken
             self._flush()
+
+    def _mark_cpu(self) -> None:
+        mark = (self.server.counters.steps, _time.process_time())
+        if self._cpu_first is None:
+            self._cpu_first = mark
+        self._cpu_last = mark
+
+    def cpu_per_step_us(self) -> float | None:
+        """CPU time of this process per control step between the first and the last step
+        [us] (None before two steps): the cost of a step, whatever the machine's load."""
+        a, b = self._cpu_first, self._cpu_last
+        if a is None or b is None or b[0] <= a[0]:
+            return None
+        return (b[1] - a[1]) / (b[0] - a[0]) * 1e6
 
     def _on_timer(self) -> None:
         self._timer = None
@@ -313,7 +332,11 @@ async def serve(config: ServeConfig, server_factory: Callable[[float], PlantServ
     if runner.failure is not None:
         print(f"{PROG}: error: {runner.failure}", file=err, flush=True)
         status = 1
-    print(f"{PROG}: {server.status_line(loop.time(), final=True)}", file=err, flush=True)
+    line = server.status_line(loop.time(), final=True)
+    cpu_us = runner.cpu_per_step_us()
+    if cpu_us is not None:
+        line += f" cpu_us/step={cpu_us:.1f}"
+    print(f"{PROG}: {line}", file=err, flush=True)
     return status
 
 
