@@ -15,8 +15,8 @@ scenarios ``scenarios/envelope-*.yaml`` with the default gains, asserted on simu
   0.5 m/s 20 s after the step (in afterburner), the deceleration back by the unchanged law;
 - envelope protection in ATTITUDE: an alpha target beyond the load limit stops at 9 g.
 
-One plant per flight in the suite (hi-fi turn and acceleration, lo-fi loop; the other plant's
-figures are in the issue's closing note), to keep the suite's time.
+The turn, the loop and the acceleration are flown on both plants (hi-fi and lo-fi
+aerodynamics, as the issue asks); each flight carries all of its target's assertions.
 """
 
 from __future__ import annotations
@@ -55,8 +55,9 @@ def _time_on_limits_s(r: SimulationResult) -> float:
     return total
 
 
-def test_max_performance_turn_hifi() -> None:
-    r = _fly("envelope-turn", "hifi")
+@pytest.mark.parametrize("aero", ["hifi", "lofi"])
+def test_max_performance_turn(aero: str) -> None:
+    r = _fly("envelope-turn", aero)
     c = r.columns
     t = c["t_s"]
     assert r.completed
@@ -74,8 +75,9 @@ def test_max_performance_turn_hifi() -> None:
     assert float(np.max(np.abs(mu - 80.0))) <= 6.0  # measured 4.8 (the roll-in overshoot)
 
 
-def test_loop_lofi() -> None:
-    r = _fly("envelope-loop", "lofi")
+@pytest.mark.parametrize("aero", ["hifi", "lofi"])
+def test_loop(aero: str) -> None:
+    r = _fly("envelope-loop", aero)
     c = r.columns
     assert r.completed
     assert float(np.max(c["theta_deg"])) > 85.0  # it did go through the vertical
@@ -87,7 +89,7 @@ def test_loop_lofi() -> None:
     assert r.modes[-1] == "AUTOPILOT"
 
 
-@pytest.mark.parametrize("aero", ["hifi"])
+@pytest.mark.parametrize("aero", ["hifi", "lofi"])
 def test_acceleration_with_the_whole_engine(aero: str) -> None:
     step_s, back_s = 5.0, 35.0
     r = _fly("envelope-accel", aero)
