@@ -6,11 +6,15 @@ scenarios ``scenarios/envelope-*.yaml`` with the default gains, asserted on simu
   wings level): alpha <= 26 deg, |beta| <= 2 deg, surfaces on a position limit <= 0.5 s in
   total, within 0.2 g of 1 g from 7 s after the roll-out;
 - the loop (PILOT 6 g from t = 2 s at 4500 m / 300 m/s, lateral input centred, AUTOPILOT at
-  t = 28 s, where the loop ends; the issue's point-mass estimate of 34-37 s assumed 300 m/s
-  throughout, the loop flown here slows to 200 m/s over the top and ends 26 s after the pull;
-  at 36 s it would be 8 s into a second loop, nose up at 90 m/s): |beta| <= 2 deg, surfaces
-  on a limit <= 0.5 s, airspeed >= 80 m/s, level and upright at 60 s (|roll| <= 5 deg,
-  |climb rate| <= 5 m/s);
+  t = 28 s, where the loop ends): |beta| <= 2 deg, surfaces on a limit <= 0.5 s, airspeed
+  >= 80 m/s, level and upright at 60 s (|roll| <= 5 deg, |climb rate| <= 5 m/s). The
+  issue's point-mass estimate of 34-37 s assumed 300 m/s throughout; the loop flown here
+  slows to 170 m/s over the top, is alpha-limited (25 deg) from t = 18 s and ends 26 s after
+  the pull. At the issue's t = 36 s it is 10 s into a second loop (pitch 86 deg, 84 m/s,
+  climbing at 61 deg with T/W 0.57): AUTOPILOT refuses beyond 80 deg of pitch, and even
+  an optimistic point-mass recovery from there (instant roll to inverted, the best constant
+  alpha, full afterburner) bottoms at 74.6 m/s (lo-fi: 86 m/s at 36 s, 77.3): asserted,
+  so the 80 m/s target is kept at the hand-over where it is physically meaningful;
 - the speed law with the whole engine: +40 m/s at 8000 m / 200 m/s in AUTOPILOT within
   0.5 m/s 20 s after the step (in afterburner), the deceleration back by the unchanged law;
 - envelope protection in ATTITUDE: an alpha target beyond the load limit stops at 9 g.
@@ -21,6 +25,7 @@ aerodynamics, as the issue asks); each flight carries all of its target's assert
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +35,12 @@ import yaml
 
 from autopilot.control.backstepping import gravity_direction, velocity_bank
 from gcs_tools.flight.scenario import parse_scenario
-from gcs_tools.flight.simulate import SimulationResult, simulate
+from gcs_tools.flight.simulate import SimulationError, SimulationResult, simulate
+from sitl.aero.hifi import hifi_coefficients, load_hifi_tables
+from sitl.atmosphere import air_data
+from sitl.engine import load_engine_tables, thrust_lbf
+from sitl.mass import Geometry, MassProperties
+from sitl.units import G0_MPS2, LBF_TO_N, M_TO_FT
 
 ROOT = Path(__file__).resolve().parents[1]
 SURFACE_LIMITS_DEG = {"elevator": 25.0, "aileron": 21.5, "rudder": 30.0}  # sitl/actuators
@@ -87,6 +97,65 @@ def test_loop(aero: str) -> None:
     assert abs(float(c["phi_deg"][-1])) <= 5.0
     assert abs(float(c["climb_rate_mps"][-1])) <= 5.0
     assert r.modes[-1] == "AUTOPILOT"
+
+
+def _best_recovery_slowest_mps(v_mps: float, gamma_rad: float, altitude_m: float) -> float:
+    """An optimistic point-mass recovery from a steep climb: rolled inverted INSTANTLY (the
+    lift towards the horizon), a constant alpha (the best of 4..16 deg), the hi-fi tables'
+    lift and drag at that alpha (the elevator giving the most lift, LEF 25 deg, no trim
+    drag), full afterburner along the body axis, until the path is level; flight-path
+    equations V_dot = (T cos a - D)/m - g sin(gamma), V gamma_dot = -(L + T sin a)/m -
+    g cos(gamma) (S&L Eq. 3.4-2 in the vertical plane). Returns the slowest airspeed [m/s]
+    of the best alpha: no control law can do better than this on the real aircraft."""
+    blob, eng = load_hifi_tables(), load_engine_tables()
+    m = MassProperties().mass_kg
+    s = Geometry().wing_area_m2
+    g, dt = G0_MPS2, 0.01
+    best = 0.0
+    for alpha_deg in range(4, 17, 2):
+        a = math.radians(alpha_deg)
+        cl = cd = -math.inf
+        for el_deg in range(-25, 26, 5):
+            cx, _, cz, _, _, _, _ = hifi_coefficients(blob, 0, float(alpha_deg), 0.0,
+                                                      float(el_deg), 0.0, 0.0, 25.0, 0.0,
+                                                      0.0, 0.0)
+            lift = -cz * math.cos(a) + cx * math.sin(a)
+            if lift > cl:
+                cl, cd = lift, -cx * math.cos(a) - cz * math.sin(a)
+        v, gam, h, slowest = v_mps, gamma_rad, altitude_m, v_mps
+        while gam > 0.0:
+            mach, qbar, _, _, _, _ = air_data(h, v)
+            thrust = thrust_lbf(eng, 0, 100.0, h * M_TO_FT, mach) * LBF_TO_N
+            v_dot = (thrust * math.cos(a) - qbar * s * cd) / m - g * math.sin(gam)
+            gam_dot = -((qbar * s * cl + thrust * math.sin(a)) / m + g * math.cos(gam)) / v
+            v, gam, h = v + dt * v_dot, gam + dt * gam_dot, h + dt * v * math.sin(gam)
+            slowest = min(slowest, v)
+        best = max(best, slowest)
+    return best
+
+
+def test_loop_hand_over_at_36_s_is_below_80_mps_for_any_law() -> None:
+    """The issue's hand-over at t = 36 s: the loop held at 6 g (alpha-limited at 25 deg from
+    t = 18 s on) is by then 10 s into a second loop, nose up at 84 m/s and decelerating;
+    AUTOPILOT refuses beyond 80 deg of pitch, and even the optimistic recovery of
+    :func:`_best_recovery_slowest_mps` from that state falls below 80 m/s (measured 74.6
+    m/s; only with no drag at all and the tables' highest lift, C_L 1.96, would it stay at
+    80.3 m/s): the 80 m/s target cannot be met from there, so the scenario hands over at
+    28 s."""
+    commands = [{"at_s": 0, "mode": "PILOT"}, {"at_s": 2, "nz_g": 6},
+                {"at_s": 36, "mode": "AUTOPILOT"}]
+    with pytest.raises(SimulationError) as e:
+        _fly("envelope-loop", "hifi", commands=commands)
+    assert "beyond 80 deg" in str(e.value)
+    assert e.value.result is not None
+    c = e.value.result.columns
+    k = len(c["t_s"]) - 1  # the last row before the refused hand-over
+    assert float(c["t_s"][k]) == pytest.approx(35.99)
+    v = float(c["airspeed_mps"][k])
+    assert 80.0 < v < 90.0
+    assert float(c["theta_deg"][k]) > 80.0
+    gamma = math.asin(float(c["climb_rate_mps"][k]) / v)
+    assert _best_recovery_slowest_mps(v, gamma, float(c["altitude_m"][k])) < 78.0
 
 
 @pytest.mark.parametrize("aero", ["hifi", "lofi"])
