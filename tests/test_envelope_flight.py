@@ -17,7 +17,8 @@ scenarios ``scenarios/envelope-*.yaml`` with the default gains, asserted on simu
   so the 80 m/s target is kept at the hand-over where it is physically meaningful;
 - the speed law with the whole engine: +40 m/s at 8000 m / 200 m/s in AUTOPILOT within
   0.5 m/s 20 s after the step (in afterburner), the deceleration back by the unchanged law;
-- envelope protection in ATTITUDE: an alpha target beyond the load limit stops at 9 g.
+- envelope protection in ATTITUDE: an alpha target beyond the load limit stops at 9 g;
+- the load-factor limit lower at heavy weight (constant n_z W above the design mass).
 
 The turn, the loop and the acceleration are flown on both plants (hi-fi and lo-fi
 aerodynamics, as the issue asks); each flight carries all of its target's assertions.
@@ -25,6 +26,7 @@ aerodynamics, as the issue asks); each flight carries all of its target's assert
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from typing import Any
@@ -33,9 +35,14 @@ import numpy as np
 import pytest
 import yaml
 
+import sitl.mass
 from autopilot.control.backstepping import gravity_direction, velocity_bank
+from autopilot.control.envelope import load_factor_limits
+from autopilot.control.params import ControlParams
+from autopilot.core import AutopilotCore
+from autopilot.onboard_model import AircraftConstants
 from gcs_tools.flight.scenario import parse_scenario
-from gcs_tools.flight.simulate import SimulationError, SimulationResult, simulate
+from gcs_tools.flight.simulate import Flight, SimulationError, SimulationResult, simulate
 from sitl.aero.hifi import hifi_coefficients, load_hifi_tables
 from sitl.atmosphere import air_data
 from sitl.engine import load_engine_tables, thrust_lbf
@@ -188,4 +195,48 @@ def test_attitude_alpha_target_is_held_to_the_load_limit() -> None:
     c = r.columns
     assert float(np.max(c["nz_g"])) <= 9.0 + 0.3
     assert float(np.max(c["nz_g"])) >= 8.5  # it did pull to the limit
+    assert _time_on_limits_s(r) == 0.0
+
+
+class _NoProgress:
+    def update(self, n: int) -> None:
+        pass
+
+
+HEAVY_MASS_RATIO = 9.0 / 7.33
+"""On-board mass / design mass of the heavy case: the F-16's 9 g becomes 7.33 g."""
+
+
+def test_load_factor_limits_scale_with_the_on_board_mass() -> None:
+    p = ControlParams().to_array()
+    nominal = AircraftConstants()
+    assert load_factor_limits(p, nominal.to_array()) == (-3.0, 9.0)  # exactly: no scaling
+    light = AircraftConstants(mass_kg=0.8 * nominal.mass_kg).to_array()
+    assert load_factor_limits(p, light) == (-3.0, 9.0)
+    heavy = AircraftConstants(mass_kg=HEAVY_MASS_RATIO * nominal.mass_kg).to_array()
+    lo, hi = load_factor_limits(p, heavy)
+    assert hi == pytest.approx(7.33, abs=1e-12)
+    assert lo == pytest.approx(-3.0 * 7.33 / 9.0, abs=1e-12)
+
+
+def test_pilot_pull_at_heavy_weight_stops_at_the_lower_limit(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """PILOT 9 g at 300 m/s, the aircraft and the on-board mass at 1.23 times the design
+    mass (inertia nominal): the n_z reference stops at 7.33 g and the flown n_z within
+    0.3 g of it (measured 7.36 g)."""
+    mass_kg = HEAVY_MASS_RATIO * AircraftConstants().mass_kg
+    # the plant's mass (``trim_scenario`` builds MassProperties(x_cg=...) when it trims)
+    monkeypatch.setattr(sitl.mass, "MassProperties",
+                        functools.partial(MassProperties, mass_kg=mass_kg))
+    data = {"name": "envelope-heavy-pull", "aircraft": {"aero": "hifi", "xcg": 0.35},
+            "trim": {"altitude_m": 4500, "airspeed_mps": 300}, "duration_s": 4,
+            "commands": [{"at_s": 0, "mode": "PILOT"}, {"at_s": 0.5, "nz_g": 9}]}
+    flight = Flight(parse_scenario(data, "inline"))
+    monkeypatch.undo()
+    flight.core = AutopilotCore(ControlParams(), AircraftConstants(mass_kg=mass_kg))
+    flight.fly_compiled(_NoProgress())
+    r = flight.result(flight.n_rows, True)
+    c = r.columns
+    assert float(np.max(c["nz_ref_g"])) == pytest.approx(7.33, abs=1e-6)
+    assert 7.0 <= float(np.max(c["nz_g"])) <= 7.33 + 0.3
     assert _time_on_limits_s(r) == 0.0

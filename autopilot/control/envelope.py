@@ -1,6 +1,7 @@
 """The laws' behaviour at the edges of the envelope (issue 13), as pure compiled pieces that
-``law`` composes: which roll axis the laws use, the bank capture on the velocity-vector
-axis, the n_z inversion's low-pass at low dynamic pressure.
+``law`` composes: the load-factor limits at the on-board mass, which roll axis the laws
+use, the bank capture on the velocity-vector axis, the n_z inversion's low-pass at low
+dynamic pressure.
 
 The roll axis. The paper's roll angle is Euler's phi, singular at theta = +-90 deg
 (Assumption 3) and, tracked at 25 deg of alpha, a roll about the body x axis that turns alpha
@@ -24,7 +25,14 @@ from numba import njit
 
 from autopilot.control.backstepping import velocity_bank
 from autopilot.control.outer import wrap_pi
-from autopilot.control.param_layout import P_KI_ALPHA, P_ROLL_VV_ALPHA_RAD, P_ROLL_VV_THETA_RAD
+from autopilot.control.param_layout import (
+    P_KI_ALPHA,
+    P_NZ_DESIGN_MASS_KG,
+    P_NZ_MAX_G,
+    P_NZ_MIN_G,
+    P_ROLL_VV_ALPHA_RAD,
+    P_ROLL_VV_THETA_RAD,
+)
 from autopilot.control.vectors import (
     M_CHI,
     M_PHI,
@@ -37,6 +45,7 @@ from autopilot.control.vectors import (
     N_THETA,
     T_MODE,
 )
+from autopilot.onboard_model import AC_MASS
 
 VV_SIGMA_LIMIT_RAD = 1.0e3
 """sigma, the roll about the velocity vector, has no magnitude limit (a stand-in bound)."""
@@ -55,6 +64,16 @@ second it is not (the wings are held)."""
 VV_CAPTURE_TAU_S = 0.5
 """Time constant of the bank capture's sigma command [s]: mu moves with beta at high alpha,
 and an outer loop as fast as the inner one would feed the sideslip into the roll command."""
+
+
+@njit(cache=True)
+def load_factor_limits(P, ac):
+    """The load-factor limits ``(n_z min, n_z max)`` [g] at the on-board mass ``ac[AC_MASS]``:
+    ``nz_min_g``, ``nz_max_g`` up to ``nz_design_mass_kg``, above it both scaled by
+    ``nz_design_mass_kg / mass`` (constant n_z W: MIL-A-8861B(AS) 3.1.1, the F-16 FLCS's
+    lower g limit at heavy weight). At or below the design mass the scale is exactly 1."""
+    scale = min(P[P_NZ_DESIGN_MASS_KG] / ac[AC_MASS], 1.0)
+    return P[P_NZ_MIN_G] * scale, P[P_NZ_MAX_G] * scale
 
 
 @njit(cache=True)

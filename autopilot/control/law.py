@@ -59,6 +59,7 @@ from autopilot.control.backstepping import (
 from autopilot.control.envelope import (
     VV_SIGMA_LIMIT_RAD,
     inversion_tau_s,
+    load_factor_limits,
     roll_axis,
     sigma_command,
     switch_roll_axis,
@@ -118,8 +119,6 @@ from autopilot.control.param_layout import (
     P_N,
     P_NDI_K_FAST,
     P_NDI_K_SLOW,
-    P_NZ_MAX_G,
-    P_NZ_MIN_G,
     P_NZ_OMEGA,
     P_PHI_OMEGA,
     P_PREFILTER_SUBSTEPS,
@@ -288,7 +287,8 @@ def enter_mode(P, c, ac, eng, mem_in, nav):
         mem[slot[i]] = x1[i]
         mem[slot[i] + 1] = xdot + P[P_KI_ALPHA + i] * mem[M_CHI + i]
     nz = -nav[N_FZ] / ac[AC_G]
-    mem[M_NZ] = min(max(nz, P[P_NZ_MIN_G]), P[P_NZ_MAX_G])
+    nz_lo, nz_hi = load_factor_limits(P, ac)
+    mem[M_NZ] = min(max(nz, nz_lo), nz_hi)
     mem[M_NZ + 1] = 0.0
     mem[M_ALT] = nav[N_ALT]
     mem[M_ALT + 1] = nav[N_HDOT]  # beyond the rate limit it decays at the acc. limit
@@ -390,15 +390,16 @@ def _speed_and_throttle(P, c, ac, eng, mem, nav, tgt, dt, nsub, rho, mach, u0, b
 @njit(cache=True)
 def _alpha_within_load_limits(P, c, ac, mem, nav, alpha_cmd, rho, bias):
     """Envelope protection of ATTITUDE's alpha target: limited to the alphas at which the
-    on-board C_Z inversion (Eq. 18, the same low-passed q and elevator) gives ``nz_max_g``
-    and ``nz_min_g``, so an alpha target never asks for more load than PILOT may (at high
-    speed 25 deg of alpha would be far beyond 9 g). The inversions start from the alpha
-    limits (the PILOT Newton start in ``mem`` is left alone). Inside the band the target
-    passes unchanged (the paper's ATTITUDE law)."""
+    on-board C_Z inversion (Eq. 18, the same low-passed q and elevator) gives the load-factor
+    limits (:func:`autopilot.control.envelope.load_factor_limits`), so an alpha target never
+    asks for more load than PILOT may (at high speed 25 deg of alpha would be far beyond
+    9 g). The inversions start from the alpha limits (the PILOT Newton start in ``mem`` is
+    left alone). Inside the band the target passes unchanged (the paper's ATTITUDE law)."""
     v = max(nav[N_V], 1.0)
-    a_hi = nz_to_alpha(c, ac, P[P_NZ_MAX_G], nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
+    nz_lo, nz_hi = load_factor_limits(P, ac)
+    a_hi = nz_to_alpha(c, ac, nz_hi, nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
                        bias[2], P[P_ALPHA_MAX_RAD], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
-    a_lo = nz_to_alpha(c, ac, P[P_NZ_MIN_G], nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
+    a_lo = nz_to_alpha(c, ac, nz_lo, nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
                        bias[2], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
     return min(max(alpha_cmd, a_lo), a_hi)
 
@@ -414,11 +415,12 @@ def _longitudinal_command(P, c, ac, mem, nav, tgt, dt, nsub, rho, bias, out):
     nz_d = 1.0  # ATTITUDE has no load-factor loop
     if mode == MODE_ATTITUDE:
         return _alpha_within_load_limits(P, c, ac, mem, nav, tgt[T_ALPHA], rho, bias), nz_d
+    nz_lo, nz_hi = load_factor_limits(P, ac)
     if mode == MODE_PILOT:
         o = P_NZ_OMEGA
         nz_d, _, _, xn, vn = prefilter_step(
             mem[M_NZ], mem[M_NZ + 1], tgt[T_NZ], 0.0, dt, nsub, P[o], P[o + 1],
-            P[P_NZ_MIN_G], P[P_NZ_MAX_G], P[o + 2], P[o + 3])
+            nz_lo, nz_hi, P[o + 2], P[o + 3])
         mem[M_NZ] = xn
         mem[M_NZ + 1] = vn
     else:
@@ -432,7 +434,8 @@ def _longitudinal_command(P, c, ac, mem, nav, tgt, dt, nsub, rho, bias, out):
         nz_d, gamma_d, _, z_h = altitude_law(nav[N_ALT], nav[N_HDOT], v, nav[N_PHI], h_d,
                                              h_d_dot, h_d_ddot, P[P_K_H], P[P_K_GAMMA],
                                              P[P_CLIMB_RATE_MAX_MPS], ac[AC_G])
-        nz_d = min(max(nz_d, P[P_AUTOPILOT_NZ_MIN_G]), P[P_AUTOPILOT_NZ_MAX_G])
+        nz_d = min(max(nz_d, max(P[P_AUTOPILOT_NZ_MIN_G], nz_lo)),
+                   min(P[P_AUTOPILOT_NZ_MAX_G], nz_hi))
         mem[M_NZ] = nz_d  # the n_z prefilter follows, for a bumpless PILOT entry
         mem[M_NZ + 1] = 0.0
         out[O_ALT_REF] = h_d
@@ -557,7 +560,8 @@ def _alpha_for_gate(P, c, ac, mem, nav, tgt, rho, bias, alpha_cmd):
     if int(tgt[T_MODE]) != MODE_PILOT:
         return alpha_cmd
     v = max(nav[N_V], 1.0)
-    a_t = nz_to_alpha(c, ac, min(max(tgt[T_NZ], P[P_NZ_MIN_G]), P[P_NZ_MAX_G]), nav[N_BETA],
+    nz_lo, nz_hi = load_factor_limits(P, ac)
+    a_t = nz_to_alpha(c, ac, min(max(tgt[T_NZ], nz_lo), nz_hi), nav[N_BETA],
                       mem[M_QLP], mem[M_DELP], v, rho, bias[2], P[P_ALPHA_MAX_RAD],
                       P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
     return max(alpha_cmd, a_t)

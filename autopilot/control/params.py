@@ -15,7 +15,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from autopilot.units import DEG_TO_RAD
+from autopilot.units import DEG_TO_RAD, SLUG_TO_KG
 
 CTRL_LAW_BACKSTEPPING = 0
 CTRL_LAW_LQR = 1
@@ -151,7 +151,15 @@ class ControlParams:
     nz_min_g: float = -3.0
     """Lowest load-factor reference [g]."""
     nz_max_g: float = 9.0
-    """Highest load-factor reference [g]."""
+    """Highest load-factor reference [g] (at or below ``nz_design_mass_kg``)."""
+    nz_design_mass_kg: float = 636.94 * SLUG_TO_KG
+    """Basic flight design mass [kg]: up to it the load-factor references span
+    ``nz_min_g..nz_max_g``; at an on-board mass m above it both limits scale by
+    ``nz_design_mass_kg / m``, keeping the structural load n_z W of the design weight
+    (MIL-A-8861B(AS) 3.1.1: above the basic flight design gross weight the limit load
+    factors keep n W constant; the F-16's 9 g, e.g., becomes 7.33 g at 1.23 times that
+    weight). Default: the on-board model's nominal mass (Stevens & Lewis' 20,490 lb F-16),
+    so the nominal autopilot keeps -3..+9 g [kg]."""
     autopilot_nz_min_g: float = -0.5
     """Lowest load factor the AUTOPILOT altitude loop may demand [g]."""
     autopilot_nz_max_g: float = 3.0
@@ -335,6 +343,8 @@ class ControlParams:
         if self.roll_vv_rate_max_rad_s <= 0.0 or self.roll_vv_acc_max_rad_s2 <= 0.0:
             raise ValueError("roll_vv_rate_max_rad_s: the velocity-vector roll limits must "
                              "be > 0")
+        if self.nz_design_mass_kg <= 0.0:
+            raise ValueError("nz_design_mass_kg: must be > 0")
         if self.inversion_qbar_ref_pa <= 0.0:
             raise ValueError("inversion_qbar_ref_pa: must be > 0")
         if self.speed_boost_min_mps <= 0.0:
@@ -469,6 +479,7 @@ PARAM_TABLE: Mapping[str, ParamSpec] = MappingProxyType({
     "LIM_BANK": _p("bank_max_rad", 1.0 * DEG_TO_RAD, 89.0 * DEG_TO_RAD, "rad"),
     "LIM_NZ_MIN": _p("nz_min_g", -5.0, 0.9, "g"),
     "LIM_NZ_MAX": _p("nz_max_g", 1.1, 9.5, "g"),
+    "LIM_NZ_MASS": _p("nz_design_mass_kg", 1000.0, 50000.0, "kg"),
     "LIM_AP_NZ_MIN": _p("autopilot_nz_min_g", -5.0, 0.9, "g"),
     "LIM_AP_NZ_MAX": _p("autopilot_nz_max_g", 1.1, 9.5, "g"),
     "LIM_CLIMB_DEF": _p("climb_rate_default_mps", 0.1, 150.0, "m/s"),
