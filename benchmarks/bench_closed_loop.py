@@ -90,11 +90,24 @@ def process_env(**extra: str) -> dict[str, str]:
     return env | extra
 
 
-def timed(cmd: list[str]) -> float:
-    t0 = time.perf_counter()
+def children_cpu_s() -> float:
+    """CPU time [s] (user + system) of this process's finished children so far."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def timed(cmd: list[str], cpu: list[float] | None = None) -> float:
+    """Wall time of ``cmd``; its CPU time appended to ``cpu`` (a loaded machine stretches
+    the wall time, much less the CPU time)."""
+    c0, t0 = children_cpu_s(), time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                    env=process_env())
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    if cpu is not None:
+        cpu.append(children_cpu_s() - c0)
+    return wall
 
 
 PHASES = (("start-up: interpreter, CLI import", "main"), ("start-up: imports, scenario", "loaded"),
@@ -105,6 +118,7 @@ def timed_phases(cmd: list[str], stamps: Path) -> dict[str, float]:
     """Wall time of ``cmd`` (an ``f16-gcs simulate``) split at its ``F16_GCS_TIMINGS``
     stamps: ``{phase: seconds}`` in :data:`PHASES` order, plus ``"exit"`` and ``"total"``."""
     env = process_env(F16_GCS_TIMINGS=str(stamps))
+    c0 = children_cpu_s()
     t0 = time.time()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                    env=env)
@@ -115,6 +129,7 @@ def timed_phases(cmd: list[str], stamps: Path) -> dict[str, float]:
         out[name], last = marks[key] - last, marks[key]
     out["exit"] = t_end - last
     out["total"] = t_end - t0
+    out["cpu"] = children_cpu_s() - c0
     return out
 
 
@@ -140,7 +155,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2, help="numba threads of the batch")
     args = parser.parse_args()
     scenario = HERE / "scenarios" / "long-300s.yaml"
-    ours, theirs, firsts = [], [], []
+    ours, theirs, firsts, their_cpu, first_cpu = [], [], [], [], []
     with tempfile.TemporaryDirectory() as out:
         stamps = Path(out) / "stamps.json"
         sim = [sys.executable, "-m", "gcs_tools.cli", "simulate", str(scenario), "--out",
@@ -152,18 +167,24 @@ def main() -> None:
         timed(first)
         for _ in range(args.repeats):
             ours.append(timed_phases(sim, stamps))
-            theirs.append(timed([sys.executable, "-c", JSBSIM_300S]))
+            theirs.append(timed([sys.executable, "-c", JSBSIM_300S], their_cpu))
             f = timed_phases(first, stamps)
             firsts.append(f["total"] - f["writing: CSV, JSON"] - f["exit"])
+            first_cpu.append(f["cpu"])
     a, b = statistics.median(o["total"] for o in ours), statistics.median(theirs)
     print(f"repeats {args.repeats}, 300 s of flight per process")
-    print(f"ours, f16-gcs simulate (closed loop): {a:6.2f} s wall, real-time factor {300 / a:.1f}")
+    a_cpu, b_cpu = statistics.median(o["cpu"] for o in ours), statistics.median(their_cpu)
+    print(f"ours, f16-gcs simulate (closed loop): {a:6.2f} s wall, real-time factor {300 / a:.1f}"
+          f" (CPU {a_cpu:.2f} s)")
     for phase in [p for p, _ in PHASES] + ["exit"]:
         print(f"  {phase:40s}: {statistics.median(o[phase] for o in ours):6.2f} s")
-    print(f"JSBSim F-16 open loop              : {b:6.2f} s wall, real-time factor {300 / b:.1f}")
-    print(f"ratio JSBSim / ours                : {b / a:6.2f}  (goal >= 1)")
+    print(f"JSBSim F-16 open loop              : {b:6.2f} s wall, real-time factor {300 / b:.1f}"
+          f" (CPU {b_cpu:.2f} s)")
+    print(f"ratio JSBSim / ours                : {b / a:6.2f}  (goal >= 1; of the CPU "
+          f"times {b_cpu / a_cpu:.2f})")
     print(f"time to the first step (warm, 10 ms flight, process start to flown): "
-          f"{statistics.median(firsts):.2f} s (goal <= 0.5)")
+          f"{statistics.median(firsts):.2f} s (goal <= 0.5; CPU of that whole process "
+          f"{statistics.median(first_cpu):.2f} s)")
     if args.aircraft > 0:
         batch(args.aircraft, args.seconds, args.threads)
 
