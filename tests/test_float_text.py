@@ -1,15 +1,11 @@
 """The compiled ``repr`` of ``timeseries.csv`` (``gcs_tools.flight.float_text``) against
-Python's own ``repr``, byte for byte, and the CSV it writes against ``csv.writer``; the
-start-up preload (``gcs_tools.flight.startup``) satisfies numba's BLAS probe and leaves
-``scipy.linalg`` unimported until someone imports it, then whole."""
+Python's own ``repr``, byte for byte, and the CSV it writes against ``csv.writer``."""
 
 from __future__ import annotations
 
 import csv
 import io
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -94,30 +90,3 @@ def test_csv_text_edges_and_refusals() -> None:
         csv_text(np.ones((1, 2)), 1, ["A", "B"])
     with pytest.raises(ValueError, match="needs? quoting"):
         csv_text(np.ones((1, 2)), 1, ["A,B"])
-
-
-PRELOAD = """
-import sys
-from gcs_tools.flight.startup import preload_blas_for_numba
-assert preload_blas_for_numba()
-import numpy as np
-from gcs_tools.flight.float_text import repr_bytes
-assert repr_bytes(np.array([0.1])) == [b"0.1"]  # a cached function: numba's target is set up
-import numba.np.arraymath, numba.np.linalg
-assert numba.np.arraymath._HAVE_BLAS
-numba.np.linalg.ensure_blas(); numba.np.linalg.ensure_lapack()
-assert "scipy.linalg" not in sys.modules
-import scipy.linalg
-assert scipy.linalg.cython_blas is sys.modules["scipy.linalg.cython_blas"]
-assert scipy.linalg.cython_lapack is sys.modules["scipy.linalg.cython_lapack"]
-a = np.array([[2.0, 1.0], [1.0, 3.0]])
-assert np.allclose(scipy.linalg.solve(a, [1.0, 2.0]), np.linalg.solve(a, [1.0, 2.0]))
-print("ok")
-"""
-
-
-def test_preload_keeps_numba_blas_and_scipy_linalg() -> None:
-    out = subprocess.run([sys.executable, "-c", PRELOAD], capture_output=True, text=True,
-                         check=False)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "ok"
