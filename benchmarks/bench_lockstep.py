@@ -298,6 +298,39 @@ def bench_plant(steps: int, peer_cmd: str | None, cpus: set[int] | None = None,
     return n / (t_last - t_first)
 
 
+def signing_work_us(reps: int = 7, n: int = 2000) -> tuple[float, str]:
+    """(CPU time of the signing work of one lockstep step in this process [us], the SHA-256
+    backend): a plant datagram signed and verified, an actuator frame signed and verified
+    (what the two ends add per step), the minimum over ``reps`` runs of ``n`` steps -- the
+    least-disturbed figure, which a loaded machine cannot inflate."""
+    import numpy as np
+
+    from autopilot.mavlink.codec import encode_actuator_controls
+    from autopilot.protocol.framesign import FrameSigner
+    from autopilot.protocol.signing import passphrase_to_key
+    from sitl.plant import PlantConfig, build_params
+    from sitl.sensors import plant_datagram
+    from sitl.trim import TrimTarget, trim
+
+    config = PlantConfig()
+    params = build_params(config)
+    tr = trim(TrimTarget(4500.0, 175.0), config, params)
+    frame = plant_datagram(10_000, np.asarray(tr.state, float), np.asarray(tr.controls, float),
+                           params, 0)
+    reply = encode_actuator_controls(10_000, -0.05, 0.01, 0.0, 0.4, 0)
+    key = passphrase_to_key("bench")
+    plant, peer = FrameSigner(key, now_unix_s=time.time()), FrameSigner(key, now_unix_s=time.time())
+    best = math.inf
+    for _ in range(reps):
+        t0 = time.process_time()
+        for _ in range(n):
+            peer.verify(plant.sign(frame))
+            plant.verify(peer.sign(reply))
+        best = min(best, (time.process_time() - t0) / n * 1e6)
+    assert plant.counters.accepted == peer.counters.accepted == reps * n
+    return best, plant.sha256_backend
+
+
 def _runs(xs: list[float]) -> str:
     return ", ".join(f"{x:.0f}" for x in xs)
 
@@ -341,6 +374,11 @@ def bench_signed(runs: int, steps: int, peer_cmd: str | None, cpus: set[int] | N
     print(f"    CPU per step, plant + peer: unsigned {statistics.median(u):.0f} us, signed "
           f"{statistics.median(s):.0f} us; ratio unsigned/signed = {statistics.median(cr):.2f} "
           f"(goal >= 0.9; pairs: {', '.join(f'{r:.2f}' for r in cr)})")
+    work, backend = signing_work_us()
+    base = statistics.median(u)
+    print(f"    signing work per step, in one process (sign + verify of a plant datagram and of "
+          f"an actuator frame, min of 7 x 2000): {work:.1f} us ({backend} SHA-256); "
+          f"unsigned / (unsigned + it) = {base / (base + work):.2f}")
 
 
 def bench_jitter(seconds: float, cpus: set[int] | None = None) -> dict[str, float]:

@@ -420,3 +420,54 @@ def test_gcs_protocol_signs_and_verifies():
     assert "give --signing-key FILE" in q.signing_hint()
     assert GcsProtocol().signing_hint() == ""
     assert math.isfinite(p.signer.timestamp)
+
+
+# --- the keyed SHA-256 behind the fast signer ---------------------------------------------
+def test_keyed_sha256_backends_are_hashlibs():
+    """Both compiled keyed hashes (OpenSSL's from a keyed midstate, and the numba one the
+    signer falls back to) give hashlib's SHA-256(key + data) on every length across the
+    padding boundaries; this process signs with OpenSSL's (libcrypto is hashlib's)."""
+    import ctypes
+    import hashlib
+
+    from autopilot.protocol import sha256 as sh
+
+    assert sh.select_keyed_sha256().backend == "openssl"
+    lib = sh._libcrypto()
+    assert lib is not None
+    rng = np.random.default_rng(5)
+    ptr = ctypes.POINTER(ctypes.c_uint8)
+    for fn, key_state in (sh._openssl_backend(lib), sh._numba_backend()):
+        for n in range(0, 300, 7):
+            key = rng.bytes(32)
+            data = np.frombuffer(rng.bytes(n), dtype=np.uint8).copy()
+            state, scratch = key_state(key), np.zeros(sh.KEYED_STATE_LEN, dtype=np.uint8)
+            digest = np.zeros(32, dtype=np.uint8)
+            fn.ctypes(state.ctypes.data_as(ptr), data.ctypes.data_as(ptr), n,
+                      digest.ctypes.data_as(ptr), scratch.ctypes.data_as(ptr))
+            assert digest.tobytes() == hashlib.sha256(key + data.tobytes()).digest(), n
+
+
+def test_frame_signer_without_libcrypto_signs_with_the_numba_sha256():
+    """No libcrypto (or one that disagrees with hashlib): the signer binds the numba SHA-256
+    and still signs what pymavlink verifies (a process of its own: the choice is made once
+    per process, before the kernels are linked)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import autopilot.protocol.sha256 as s\n"
+        "s._libcrypto = lambda: None\n"
+        "from pymavlink.dialects.v20 import all as mav\n"
+        "from autopilot.mavlink.codec import encode_actuator_controls\n"
+        "from autopilot.protocol.framesign import FrameSigner\n"
+        f"key = {KEY!r}\n"
+        "tx, rx = FrameSigner(key, now_unix_s=1.8e9), FrameSigner(key, now_unix_s=1.8e9)\n"
+        "d = tx.sign(encode_actuator_controls(10_000, -0.05, 0.01, 0.0, 0.4, 3))\n"
+        "m = mav.MAVLink(None)\n"
+        "m.signing.secret_key, m.signing.timestamp = key, 0\n"
+        "got = m.parse_buffer(d)\n"
+        "print(tx.sha256_backend, rx.verify(d), len(got), got[0]._signed)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.stdout.split() == ["numba", "True", "1", "True"], out.stderr

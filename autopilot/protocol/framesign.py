@@ -26,13 +26,19 @@ there. :class:`FrameSigner` does the same thing to the bytes, byte-identical to 
 The key, the timestamp origin and persistence are :mod:`autopilot.protocol.signing`'s
 (:class:`~autopilot.protocol.signing.TimestampStore`).
 
-Both are one compiled call per datagram (:func:`_sign_frames`, :func:`_check_frames`, with
-the compiled SHA-256 of :mod:`autopilot.protocol.sha256`): with ``hashlib`` and a Python loop
-per frame, signing cost the plant link a quarter of its lockstep rate, almost all of it the
-Python around the hash. The replay rule (per stream, on the frames' timestamps) stays in
-Python, on the arrays the compiled check returns.
+Both are one compiled call per datagram (:func:`_sign_frames`, :func:`_check_frames`); the
+hash inside is :data:`autopilot.protocol.sha256.keyed_sha256`: OpenSSL's SHA-256 (libcrypto,
+the library ``hashlib`` uses, SHA-NI where the CPU has it) from a midstate that has hashed the
+key already, or the compiled FIPS 180-4 code of that module when libcrypto cannot be used
+(:attr:`FrameSigner.sha256_backend` says which). With ``hashlib`` and a Python loop per frame,
+signing cost the plant link a quarter of its lockstep rate, almost all of it the Python
+around the hash; with the numba hash, sign + verify of a plant datagram and of an actuator
+frame took 18.5 us of CPU per step (the minimum over repeats), with OpenSSL's 8.7 us
+(``benchmarks/bench_lockstep.py --signed``). The replay rule (per stream, on the frames'
+timestamps) stays in Python, on the arrays the compiled check returns.
 
-Imports: numba, numpy, fastcrc (pymavlink's X.25 as the fallback, through ``wire``).
+Imports: numba, numpy, fastcrc (pymavlink's X.25 as the fallback, through ``wire``);
+libcrypto through ctypes and llvmlite, when a signer is made.
 """
 
 from __future__ import annotations
@@ -45,7 +51,12 @@ import numba as nb
 import numpy as np
 
 from autopilot.protocol import wire as fp
-from autopilot.protocol.sha256 import sha256_into
+from autopilot.protocol.sha256 import (
+    DIGEST_LEN,
+    KEYED_STATE_LEN,
+    keyed_sha256,
+    select_keyed_sha256,
+)
 from autopilot.protocol.signing import (
     TIMESTAMP_MAX,
     SigningKeyError,
@@ -70,28 +81,40 @@ def _signed_size(n: int) -> int:
     return n + fp.SIGNATURE_LEN * (n // (fp.HEADER_LEN_V2 + fp.CRC_LEN) + 1)
 
 
-@nb.njit(cache=True)
-def _flag_delta(frame_len):
-    """What setting incompat_flags bit 0 does to the CRC of an unsigned frame of
-    ``frame_len`` bytes. The CRC (MCRF4XX) is affine in its input, crc(a ^ d) = crc(a) ^
-    crc0(d) with crc0 the CRC from 0, so the change is crc0 of the one bit followed by the
-    rest of the CRC's input (header after the magic byte, payload, CRC_EXTRA) as zeros --
-    the same for every message, CRC_EXTRA included."""
-    crc = 0
-    for i in range(frame_len - 2):  # the CRC covers bytes 1 .. frame_len - 3 and CRC_EXTRA
-        b = 1 if i == 1 else 0
-        tmp = (b ^ (crc & 0xFF)) & 0xFF
-        tmp = (tmp ^ (tmp << 4)) & 0xFF
-        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
-    return crc
+_MAX_FRAME = fp.HEADER_LEN_V2 + 255 + fp.CRC_LEN + fp.SIGNATURE_LEN  # the longest frame
+_DIGEST_AT = KEYED_STATE_LEN  # work buffer: hash scratch, digest, a copy of the frame
+_FRAME_AT = _DIGEST_AT + DIGEST_LEN
+_WORK_LEN = _FRAME_AT + _MAX_FRAME
 
 
 @nb.njit(cache=True)
-def _sign_frames(buf, key, out, link, ts):
+def _flag_deltas():
+    """What setting incompat_flags bit 0 does to the CRC of an unsigned frame, by frame
+    length (index: the frame's bytes, 12 .. 267). The CRC (MCRF4XX) is affine in its input,
+    crc(a ^ d) = crc(a) ^ crc0(d) with crc0 the CRC from 0, so the change is crc0 of the one
+    bit followed by the rest of the CRC's input (header after the magic byte, payload,
+    CRC_EXTRA) as zeros -- the same for every message, CRC_EXTRA included."""
+    table = np.zeros(fp.HEADER_LEN_V2 + 255 + fp.CRC_LEN + 1, dtype=np.int64)
+    for frame_len in range(fp.HEADER_LEN_V2 + fp.CRC_LEN, len(table)):
+        crc = 0
+        for i in range(frame_len - 2):  # the CRC covers bytes 1 .. len - 3 and CRC_EXTRA
+            b = 1 if i == 1 else 0
+            tmp = (b ^ (crc & 0xFF)) & 0xFF
+            tmp = (tmp ^ (tmp << 4)) & 0xFF
+            crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+        table[frame_len] = crc
+    return table
+
+
+@nb.njit(cache=True)
+def _sign_frames(buf, keyed, work, out, link, ts, flag_deltas):
     """(length written to ``out``, next timestamp) of signing ``buf`` (bytes): see
-    :meth:`FrameSigner.sign`. ``out`` (uint8) holds at least :func:`_signed_size` bytes."""
+    :meth:`FrameSigner.sign`. ``out`` (uint8) holds at least :func:`_signed_size` bytes;
+    ``keyed``: the key's state of :data:`autopilot.protocol.sha256.keyed_sha256`; ``work``:
+    scratch (:data:`_WORK_LEN` bytes)."""
     n = len(buf)
-    digest = np.empty(32, dtype=np.uint8)
+    scratch = work[:_DIGEST_AT]
+    digest = work[_DIGEST_AT:_FRAME_AT]
     i = 0
     o = 0
     while i < n:
@@ -103,7 +126,7 @@ def _sign_frames(buf, key, out, link, ts):
             if flags == 0 and end <= n:
                 crc_at = end - 2
                 crc = (np.int64(buf[crc_at]) | (np.int64(buf[crc_at + 1]) << 8)) \
-                    ^ _flag_delta(end - i)
+                    ^ flag_deltas[end - i]
                 first = o
                 for j in range(i, crc_at):
                     out[o] = buf[j]
@@ -115,7 +138,9 @@ def _sign_frames(buf, key, out, link, ts):
                 for j in range(6):
                     out[o + 3 + j] = (ts >> (8 * j)) & 0xFF
                 o += 9
-                sha256_into(key, out, first, o, digest)  # SHA-256(key + frame + link + ts)
+                # SHA-256(key + frame + link + ts)
+                keyed_sha256(keyed.ctypes, out[first:o].ctypes, o - first, digest.ctypes,
+                             scratch.ctypes)
                 for j in range(6):
                     out[o + j] = digest[j]
                 o += 6
@@ -132,9 +157,9 @@ def _sign_frames(buf, key, out, link, ts):
 
 
 @nb.njit(cache=True)
-def _check_frames(buf, key, table):
-    """Every frame of ``buf`` (bytes) signed with ``key``? (verdict, frames checked, mixed,
-    stream, first timestamp, last timestamp, ordered).
+def _check_frames(buf, keyed, work, table):
+    """Every frame of ``buf`` (bytes) signed with the key of ``keyed``? (verdict, frames
+    checked, mixed, stream, first timestamp, last timestamp, ordered).
 
     A verdict other than ``_OK`` is about frame number ``frames checked``; the frames before
     it are signed with the key. Frame ``j``'s stream (link id << 16 | system << 8 |
@@ -142,7 +167,9 @@ def _check_frames(buf, key, table):
     frames are of more than one stream (then ``table`` says which); otherwise ``stream`` is
     theirs, and ``ordered`` the number of leading frames whose timestamps increase."""
     n = len(buf)
-    digest = np.empty(32, dtype=np.uint8)
+    scratch = work[:_DIGEST_AT]
+    digest = work[_DIGEST_AT:_FRAME_AT]
+    frame = work[_FRAME_AT:]
     i = 0
     k = 0
     mixed = False
@@ -158,7 +185,10 @@ def _check_frames(buf, key, table):
         if end > n:
             verdict = _MALFORMED
             break
-        sha256_into(key, buf, i, end - 6, digest)
+        m = end - 6 - i
+        for j in range(m):  # a copy: ``buf`` is ``bytes``, the hash reads a pointer
+            frame[j] = buf[i + j]
+        keyed_sha256(keyed.ctypes, frame.ctypes, m, digest.ctypes, scratch.ctypes)
         good = True
         for j in range(6):
             if digest[j] != buf[end - 6 + j]:
@@ -214,7 +244,12 @@ class FrameSigner:
             raise SigningKeyError("a signing key is 32 bytes")
         if not 0 <= link_id <= 255:
             raise ValueError("link_id must be 0..255")
-        self._key_u8 = np.frombuffer(key, dtype=np.uint8)
+        hasher = select_keyed_sha256()  # before the kernels are linked (see sha256)
+        self.sha256_backend = hasher.backend
+        """Which SHA-256 signs and checks (``openssl`` or ``numba``)."""
+        self._keyed = hasher.key_state(key)
+        self._work = np.zeros(_WORK_LEN, dtype=np.uint8)
+        self._flag_deltas = _flag_deltas()
         self._link_id = link_id
         self.store = store
         """Where the timestamp is persisted (None: memory only)."""
@@ -232,8 +267,10 @@ class FrameSigner:
         # under load), so that the first sample of a link is not late: a signed empty frame
         # of this signer's own types, checked against a throw-away table.
         dummy = bytes((fp.MAGIC_V2,)) + bytes(fp.HEADER_LEN_V2 - 1 + fp.CRC_LEN)
-        n, _ts = _sign_frames(dummy, self._key_u8, self._out, 0, 0)
-        _check_frames(self._out[:n].tobytes(), self._key_u8, np.empty((2, 1), dtype=np.int64))
+        n, _ts = _sign_frames(dummy, self._keyed, self._work, self._out, 0, 0,
+                              self._flag_deltas)
+        _check_frames(self._out[:n].tobytes(), self._keyed, self._work,
+                      np.empty((2, 1), dtype=np.int64))
 
     def advance(self, now_unix_s: float) -> None:
         """Move the timestamp up to the clock (never back) and persist it when due."""
@@ -252,13 +289,14 @@ class FrameSigner:
         frames and anything that is not a whole frame are copied as they are). One compiled
         call (:func:`_sign_frames`): the signed flag changes the CRC by a constant of the
         frame length, so the CRC is patched, not redone; the hash is
-        :func:`autopilot.protocol.sha256.sha256_into`."""
+        :data:`autopilot.protocol.sha256.keyed_sha256`."""
         if type(datagram) is not bytes:
             datagram = bytes(datagram)  # one compiled specialisation
         out = self._out
         if len(out) < _signed_size(len(datagram)):
             out = self._out = np.empty(_signed_size(len(datagram)), dtype=np.uint8)
-        n, ts = _sign_frames(datagram, self._key_u8, out, self._link_id, self.timestamp)
+        n, ts = _sign_frames(datagram, self._keyed, self._work, out, self._link_id,
+                             self.timestamp, self._flag_deltas)
         self.timestamp = ts
         if ts >= self._persist_at:
             self._persist()
@@ -273,7 +311,7 @@ class FrameSigner:
         if type(datagram) is not bytes:
             datagram = bytes(datagram)  # one compiled specialisation
         verdict, n, mixed, stream, first, last, ordered = _check_frames(
-            datagram, self._key_u8, self._table)
+            datagram, self._keyed, self._work, self._table)
         seen: dict[int, int] | None = {}
         if n and mixed:
             seen = self._replay_check(n)

@@ -1,27 +1,34 @@
-"""Compiled SHA-256 (FIPS 180-4) of ``prefix || buf[start:stop]``: MAVLink 2 signing's hash in
-the plant link's compiled fast path.
+"""Compiled SHA-256 (FIPS 180-4) of ``prefix || buf[start:stop]``, and the keyed SHA-256 that
+MAVLink 2 signing's compiled fast path calls (OpenSSL's when it can, this one otherwise).
 
 A MAVLink 2 signature is the first 6 bytes of SHA-256(secret_key + frame + link id +
 timestamp) (https://mavlink.io/en/guide/message_signing.html). ``hashlib`` computes that in
 about a microsecond, but a Python call per frame and the bytes around it cost several times
-that, per frame and at both ends of every lockstep step; here the hash runs inside the one
-compiled call that signs or verifies a whole datagram (:mod:`autopilot.protocol.framesign`).
-``hashlib.sha256`` is the reference: ``tests/test_framesign_kernel.py`` compares the two on
-random inputs of every length across the padding boundaries.
+that, per frame and at both ends of every lockstep step; so the hash runs inside the one
+compiled call that signs or verifies a whole datagram (:mod:`autopilot.protocol.framesign`),
+through :data:`keyed_sha256` (see the section at the end). ``hashlib.sha256`` is the
+reference: ``tests/test_signing_links.py`` compares :func:`sha256_into` and both keyed
+backends with it on inputs of every length across the padding boundaries.
 
 Words are uint32 (sums wrap modulo 2^32 where they are stored or converted). Sections cited:
 FIPS 180-4 (2015) 4.1.2 (functions), 4.2.2 (constants K), 5.1.1 (padding), 5.3.3 (initial
 hash value), 6.2.2 (the computation).
 
-Imports: numba, numpy.
+Imports: numba, numpy; ctypes and llvmlite (libcrypto) in :func:`select_keyed_sha256`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
 import numba as nb
 import numpy as np
 
-__all__ = ["DIGEST_LEN", "sha256_into"]
+__all__ = ["DIGEST_LEN", "KEYED_SIG", "KeyedSha256", "keyed_sha256", "select_keyed_sha256",
+           "sha256_into"]
 
 DIGEST_LEN = 32
 """SHA-256 digest length [bytes]."""
@@ -120,3 +127,143 @@ def sha256_into(prefix, buf, start, stop, digest):
         digest[4 * i + 1] = (v >> np.uint32(16)) & np.uint32(0xFF)
         digest[4 * i + 2] = (v >> np.uint32(8)) & np.uint32(0xFF)
         digest[4 * i + 3] = v & np.uint32(0xFF)
+
+
+# === SHA-256(key || data) behind one linker symbol: OpenSSL's when it can, ours otherwise ===
+#
+# The signing kernels (``autopilot.protocol.framesign``) call ``f16_keyed_sha256`` through
+# :data:`keyed_sha256`, a symbol resolved when the kernels are linked (so numba's cache
+# holds them, and a call costs no more than a C call). :func:`select_keyed_sha256` binds it,
+# once per process and before the kernels are first used, to a compiled function of the C
+# signature :data:`KEYED_SIG` -- ``(keyed, data, n, digest, scratch)``: SHA-256 of the key
+# and ``data[:n]`` into ``digest``:
+#
+# - ``openssl``: OpenSSL's SHA256_Update/SHA256_Final (libcrypto, the library ``hashlib``
+#   uses; SHA-NI where the CPU has it) from a context that has hashed the key already
+#   (``keyed``: that midstate, copied to ``scratch`` per call) -- 0.3 us for a 300-byte
+#   frame where the code above takes 2 us;
+# - ``numba``: :func:`sha256_into` (``keyed``: the 32-byte key), when libcrypto or its
+#   symbols cannot be found or its result is not hashlib's.
+#
+# Both are checked against ``hashlib`` when selected and in tests/test_signing_links.py.
+
+KEYED_SYMBOL = "f16_keyed_sha256"
+"""The linker symbol of the keyed hash."""
+KEYED_STATE_LEN = 256
+"""Bytes of a keyed state and of a scratch buffer (OpenSSL's SHA256_CTX is 112)."""
+_CTX_COPY = 128  # bytes of the midstate copied per call (>= sizeof(SHA256_CTX) = 112)
+_KEY_LEN = 32
+KEYED_SIG = nb.types.void(nb.types.CPointer(nb.types.uint8), nb.types.CPointer(nb.types.uint8),
+                          nb.types.intp, nb.types.CPointer(nb.types.uint8),
+                          nb.types.CPointer(nb.types.uint8))
+"""C signature of the keyed hash: (keyed state, data, n, digest[32], scratch)."""
+keyed_sha256 = nb.types.ExternalFunction(KEYED_SYMBOL, KEYED_SIG)
+"""The keyed hash as the compiled kernels call it (bound by :func:`select_keyed_sha256`)."""
+
+
+@dataclass(frozen=True)
+class KeyedSha256:
+    """The process's keyed SHA-256 (see above)."""
+
+    backend: str
+    """``openssl`` or ``numba``."""
+    key_state: Callable[[bytes], np.ndarray]
+    """The keyed state of a 32-byte key (uint8, :data:`KEYED_STATE_LEN` bytes)."""
+
+
+def _libcrypto() -> Any | None:
+    """libcrypto with the three SHA-256 functions, or None."""
+    import ctypes
+    import ctypes.util
+
+    for name in (ctypes.util.find_library("crypto"), "libcrypto.so.3", "libcrypto.so"):
+        if not name:
+            continue
+        try:
+            lib = ctypes.CDLL(name)
+            for fn in ("SHA256_Init", "SHA256_Update", "SHA256_Final"):
+                getattr(lib, fn)
+        except (OSError, AttributeError):
+            continue
+        return lib
+    return None
+
+
+def _openssl_backend(lib: Any) -> tuple[Any, Callable[[bytes], np.ndarray]]:
+    """(the compiled keyed hash on OpenSSL, its keying function)."""
+    import ctypes
+
+    from llvmlite import binding as llvm
+
+    for fn in ("SHA256_Update", "SHA256_Final"):
+        llvm.add_symbol(f"f16_{fn}", ctypes.cast(getattr(lib, fn), ctypes.c_void_p).value)
+    u8p = nb.types.CPointer(nb.types.uint8)
+    update = nb.types.ExternalFunction("f16_SHA256_Update", nb.types.intc(u8p, u8p, nb.types.uintp))
+    final = nb.types.ExternalFunction("f16_SHA256_Final", nb.types.intc(u8p, u8p))
+
+    @nb.cfunc(KEYED_SIG, cache=True)
+    def openssl_keyed(keyed, data, n, digest, scratch):  # pragma: no cover - compiled
+        for i in range(_CTX_COPY):
+            scratch[i] = keyed[i]
+        update(scratch, data, n)
+        final(digest, scratch)
+
+    def key_state(key: bytes) -> np.ndarray:
+        state = np.zeros(KEYED_STATE_LEN, dtype=np.uint8)
+        p = state.ctypes.data_as(ctypes.c_void_p)
+        lib.SHA256_Init(p)
+        lib.SHA256_Update(p, key, ctypes.c_size_t(len(key)))
+        return state
+
+    return openssl_keyed, key_state
+
+
+def _numba_backend() -> tuple[Any, Callable[[bytes], np.ndarray]]:
+    @nb.cfunc(KEYED_SIG, cache=True)
+    def numba_keyed(keyed, data, n, digest, scratch):  # pragma: no cover - compiled
+        sha256_into(nb.carray(keyed, _KEY_LEN), nb.carray(data, n), 0, n,
+                    nb.carray(digest, DIGEST_LEN))
+
+    def key_state(key: bytes) -> np.ndarray:
+        state = np.zeros(KEYED_STATE_LEN, dtype=np.uint8)
+        state[:_KEY_LEN] = np.frombuffer(key, dtype=np.uint8)
+        return state
+
+    return numba_keyed, key_state
+
+
+def _agrees_with_hashlib(fn: Any, key_state: Callable[[bytes], np.ndarray]) -> bool:
+    import ctypes
+    import hashlib
+
+    key = hashlib.sha256(b"f16 keyed sha256 check").digest()
+    state, scratch = key_state(key), np.zeros(KEYED_STATE_LEN, dtype=np.uint8)
+    digest = np.zeros(DIGEST_LEN, dtype=np.uint8)
+    ptr = ctypes.POINTER(ctypes.c_uint8)
+    for n in (0, 1, 23, 24, 55, 56, 64, 119, 120, 300):
+        data = np.arange(n, dtype=np.uint8) * np.uint8(7)
+        fn.ctypes(state.ctypes.data_as(ptr), data.ctypes.data_as(ptr), n,
+                  digest.ctypes.data_as(ptr), scratch.ctypes.data_as(ptr))
+        if digest.tobytes() != hashlib.sha256(key + data.tobytes()).digest():
+            return False
+    return True
+
+
+@lru_cache(maxsize=1)
+def select_keyed_sha256() -> KeyedSha256:
+    """Bind :data:`keyed_sha256` for this process, once (kernels linked against it keep the
+    function they resolved): OpenSSL's when libcrypto is there and agrees with hashlib."""
+    from llvmlite import binding as llvm
+
+    lib = _libcrypto()
+    backend = "numba"
+    fn, key_state = None, None
+    if lib is not None:
+        fn, key_state = _openssl_backend(lib)
+        if _agrees_with_hashlib(fn, key_state):
+            backend = "openssl"
+    if backend == "numba":
+        fn, key_state = _numba_backend()
+    assert fn is not None and key_state is not None
+    llvm.add_symbol(KEYED_SYMBOL, fn.address)
+    return KeyedSha256(backend, key_state)
