@@ -25,8 +25,10 @@ the harshest ratio), ``--peer-cmd`` any command (``{signing}`` is replaced by th
 option or nothing, ``{key}`` by the key file). Per pair: steps/s (plant's first to last step)
 and CPU time per step of both processes (the plant's final ``cpu_us/step``, the autopilot's
 ``cpu_us/datagram``, the built-in peer's thread time), each the median over the pairs of
-signed / unsigned (CPU: unsigned / signed, so that both read "goal >= 0.9"). On a loaded machine
-the wall ratio is noise (the pairs spread over 0.5..1.5); the CPU ratio is the cost.
+signed / unsigned (CPU: unsigned / signed, so that both read "goal >= 0.9"), and the least CPU
+per step of each (interference only adds to it). On a loaded machine the wall ratio is noise
+(pairs spread over 0.26..1.30 in one run); the CPU figures are the cost. Last, the signing work
+of one step measured in this process (least of 7 rounds): what signing adds, whatever the load.
 
 Medians of R runs, (a) and (b) interleaved so that a drifting machine biases neither; the
 ratio is the median of the per-pair ratios. ``--pin same`` puts both processes of each pair
@@ -374,6 +376,8 @@ def bench_signed(runs: int, steps: int, peer_cmd: str | None, cpus: set[int] | N
     print(f"    CPU per step, plant + peer: unsigned {statistics.median(u):.0f} us, signed "
           f"{statistics.median(s):.0f} us; ratio unsigned/signed = {statistics.median(cr):.2f} "
           f"(goal >= 0.9; pairs: {', '.join(f'{r:.2f}' for r in cr)})")
+    print(f"    CPU per step, plant + peer, least of the runs (a loaded machine only adds): "
+          f"unsigned {min(u):.0f} us, signed {min(s):.0f} us; ratio {min(u) / min(s):.2f}")
     work, backend = signing_work_us()
     base = statistics.median(u)
     print(f"    signing work per step, in one process (sign + verify of a plant datagram and of "
