@@ -49,13 +49,16 @@ class ControlParams:
     """An axis integrates only while its |z1_i| is below this [rad] (no wind-up in steps)."""
     bias_tau_s: float = 0.5
     """Time constant of the low-passed force-coefficient bias estimates
-    (accelerometer minus on-board model) [s]."""
+    (accelerometer minus on-board model) [s] (0.05 in the robustness option of
+    docs/robustness.md: f1 then follows the measured force)."""
     bias_gain: float = 1.0
     """Share of the estimated force-coefficient biases the laws apply (0 disables) [-]."""
     moment_bias_tau_s: float = 0.4
     """Time constant of the low-passed angular-acceleration (moment) bias estimate
     d2 = lowpass(x2_dot measured - on-board x2_dot at the measured surfaces), x2 = [p, q, r];
-    x2_dot measured from the difference of successive frames' body rates [s]."""
+    x2_dot measured from the difference of successive frames' body rates [s] (0.03 in the
+    robustness option of docs/robustness.md: incremental backstepping, the law then uses the
+    measured angular acceleration instead of the on-board pitching moment)."""
     moment_bias_gain: float = 1.0
     """Share of the estimated angular-acceleration bias d2 the law cancels as a known
     disturbance (0 disables; the estimate still runs) [-]."""
@@ -98,7 +101,8 @@ class ControlParams:
     nz_zeta: float = 1.0
     """Load-factor prefilter damping ratio [-]."""
     nz_rate_max: float = 10.0
-    """Load-factor reference rate limit [g/s]."""
+    """Load-factor reference rate limit [g/s] (5 in the robustness option of
+    docs/robustness.md: the elevator's rate margin for an aft-CG aircraft)."""
     nz_acc_max: float = 300.0
     """Load-factor reference acceleration limit [g/s^2]."""
     alt_omega: float = 1.5

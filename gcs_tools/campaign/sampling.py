@@ -112,6 +112,7 @@ def resolve_run(campaign: Campaign, run: int, matrix: np.ndarray | None = None) 
         doc["disturbances"]["seed"] = seed
     params: dict[str, Scalar] = {"scenario": exp.name} if len(campaign.experiments) > 1 else {}
     params.update({k: values[k] for k in spec.vary})
+    params.update({f"params.{k}": v for k, v in (spec.params or {}).items()})
     return RunSpec(run, seed, exp.name, params, doc)
 
 

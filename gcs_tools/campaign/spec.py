@@ -16,6 +16,14 @@ A spec is YAML::
       trim.altitude_m: {grid: [1000, 5000]}
     targets:                                       # optional; default: `make demo`'s table
       climb-rate error: {metric: steps.0.max_climb_rate_error_mps, max: 1.0}
+    params: {BS_MBIAS_TAU: 0.05}                   # optional: autopilot parameters of every run
+
+``params`` (autopilot parameters by their MAVLink names,
+``autopilot.control.params.PARAM_TABLE``, checked as a scenario command's ``params``) are set
+in every run before anything else: merged into each experiment's first command at 0 s (one is
+inserted when the experiment has none; a parameter that command sets itself keeps the
+experiment's value), so the resolved ``runs/K/scenario.yaml`` carries them and ``f16-gcs
+simulate`` on it flies the run exactly; ``runs.parquet`` shows each as ``param.params.NAME``.
 
 Keys are the scenario's own (``aircraft.xcg``, ``trim.altitude_m``, ``uncertainty.Cm``,
 ``disturbances.wind.speed_mps``, ``commands.1.altitude_m``: a list index is a number), set
@@ -54,6 +62,7 @@ from typing import Any, Literal, TypeGuard
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from gcs_tools.flight.scenario import ScenarioError, format_validation_error, parse_scenario
+from gcs_tools.flight.scenario import _check_params as check_params
 
 RUNS_MAX = 1_000_000
 """Most runs a spec may ask for (more is a typo)."""
@@ -180,6 +189,9 @@ class CampaignSpec(BaseModel):
     """Name -> target; None: the demo's table of each experiment."""
     batch_runs: int | None = Field(default=None, gt=0, le=10_000, strict=True)
     """Runs per task sent to a worker (None: chosen from the runs and the workers)."""
+    params: dict[str, float] | None = None
+    """Autopilot parameters (MAVLink name -> value) set at 0 s in every run (module
+    docstring); None: the defaults."""
 
     @model_validator(mode="after")
     def _keys(self) -> CampaignSpec:
@@ -234,8 +246,28 @@ class Campaign:
 
     @property
     def param_keys(self) -> list[str]:
-        """The ``param.*`` columns: the experiment (when several) then the varied keys."""
-        return (["scenario"] if len(self.experiments) > 1 else []) + list(self.spec.vary)
+        """The ``param.*`` columns: the experiment (when several), the varied keys, then the
+        spec's autopilot ``params`` (as ``params.NAME``)."""
+        return ((["scenario"] if len(self.experiments) > 1 else []) + list(self.spec.vary)
+                + [f"params.{name}" for name in self.spec.params or {}])
+
+
+def with_params(document: dict[str, Any], params: dict[str, float] | None) -> dict[str, Any]:
+    """A copy of a scenario document whose first command at 0 s also sets ``params`` (one is
+    inserted when there is none; names the command sets itself keep its values)."""
+    doc = copy.deepcopy(document)
+    if not params:
+        return doc
+    commands = doc.get("commands")
+    if not isinstance(commands, list):
+        return doc  # not a scenario: parse_scenario names the problem
+    first = commands[0] if commands and isinstance(commands[0], dict) else None
+    if first is None or first.get("at_s") != 0:
+        first = {"at_s": 0}
+        commands.insert(0, first)
+    own = first.get("params") if isinstance(first.get("params"), dict) else {}
+    first["params"] = {**params, **own}
+    return doc
 
 
 def set_key(document: dict[str, Any], key: str, value: Any) -> None:
@@ -274,7 +306,8 @@ def _parse_spec(data: Any, source: str) -> CampaignSpec:
         raise CampaignError(format_validation_error(e, source)) from None
 
 
-def _experiment(entry: str | dict[str, Any], base: Path, where: str) -> Experiment:
+def _experiment(entry: str | dict[str, Any], base: Path, where: str,
+                params: dict[str, float] | None) -> Experiment:
     import yaml
 
     if isinstance(entry, str):
@@ -287,11 +320,11 @@ def _experiment(entry: str | dict[str, Any], base: Path, where: str) -> Experime
     else:
         doc, label = entry, where
     try:
-        scenario = parse_scenario(doc, label)
+        scenario = parse_scenario(with_params(doc, params), label)
         scenario.commands  # noqa: B018 - raises ScenarioError for wait steps
     except ScenarioError as e:
         raise CampaignError(str(e)) from None
-    return Experiment(scenario.name, copy.deepcopy(doc))
+    return Experiment(scenario.name, with_params(doc, params))
 
 
 def check_campaign(spec: CampaignSpec, source: str = "campaign",
@@ -301,8 +334,14 @@ def check_campaign(spec: CampaignSpec, source: str = "campaign",
     if not entries:
         raise CampaignError(f"{source}: scenario: the list of experiments is empty")
     many = isinstance(spec.scenario, list)
+    if spec.params is not None:
+        try:
+            check_params(spec.params)
+        except ValueError as e:
+            raise CampaignError(f"{source}: {e}") from None
     exps = tuple(_experiment(e, Path(base_dir), f"{source}: scenario"
-                             + (f"[{i}]" if many else "")) for i, e in enumerate(entries))
+                             + (f"[{i}]" if many else ""), spec.params)
+                 for i, e in enumerate(entries))
     names = [e.name for e in exps]
     if len(set(names)) != len(names):
         raise CampaignError(f"{source}: scenario: two experiments share a name ({names})")
