@@ -265,8 +265,8 @@ def with_params(document: dict[str, Any], params: dict[str, float] | None) -> di
     if first is None or first.get("at_s") != 0:
         first = {"at_s": 0}
         commands.insert(0, first)
-    own = first.get("params") if isinstance(first.get("params"), dict) else {}
-    first["params"] = {**params, **own}
+    own = first.get("params")
+    first["params"] = {**params, **(own if isinstance(own, dict) else {})}
     return doc
 
 
