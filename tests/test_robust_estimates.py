@@ -90,4 +90,5 @@ def test_spec_params_checked_and_inserted_before_anything_runs(tmp_path: Path) -
     commands = c.experiments[0].document["commands"]
     assert commands[0] == {"at_s": 0, "params": {"BS_MBIAS_TAU": 0.1}}
     assert commands[1] == {"at_s": 1, "mode": "AUTOPILOT"}
-    assert c.param_keys == ["uncertainty.Cm", "params.BS_MBIAS_TAU"]
+    assert c.param_keys == ["uncertainty.Cm"]  # what the plots and the sensitivity vary
+    assert c.column_keys == ["uncertainty.Cm", "params.BS_MBIAS_TAU"]

@@ -1,7 +1,8 @@
 """A campaign's results: per-run targets, ``runs.parquet`` and ``summary.json``.
 
 ``runs.parquet`` (pyarrow), one row per finished run in run order: ``run``, ``seed``,
-``param.<key>`` per varied key (``param.scenario``, the experiment, when there are several),
+``param.<key>`` per varied key (``param.scenario``, the experiment, when there are several)
+and ``param.params.<NAME>`` per autopilot parameter of the spec's ``params``,
 ``metric.<path>`` per leaf of the run's ``metrics.json`` (keys and list indices joined by
 ``.``; the union over the runs, in order of first appearance, null where a run has none),
 ``pass.<target>`` per target (null where the target is not one of the run's experiment),
@@ -144,7 +145,7 @@ def table(campaign: Campaign, rows: list[Row], names: dict[str, list[str]]) -> A
 
     cols: dict[str, list[Any]] = {"run": [r.spec.run for r in rows],
                                   "seed": [r.spec.seed for r in rows]}
-    for key in campaign.param_keys:
+    for key in campaign.column_keys:
         cols[f"param.{key}"] = [r.spec.params[key] for r in rows]
     leaves = [flatten(r.record.get("metrics") or {}) for r in rows]
     metric_names: dict[str, None] = {}

@@ -246,10 +246,15 @@ class Campaign:
 
     @property
     def param_keys(self) -> list[str]:
-        """The ``param.*`` columns: the experiment (when several), the varied keys, then the
-        spec's autopilot ``params`` (as ``params.NAME``)."""
-        return ((["scenario"] if len(self.experiments) > 1 else []) + list(self.spec.vary)
-                + [f"params.{name}" for name in self.spec.params or {}])
+        """What varies between runs (the plots and the sensitivity): the experiment (when
+        several) then the varied keys."""
+        return (["scenario"] if len(self.experiments) > 1 else []) + list(self.spec.vary)
+
+    @property
+    def column_keys(self) -> list[str]:
+        """The ``param.*`` columns of ``runs.parquet``: :attr:`param_keys`, then the spec's
+        autopilot ``params`` (the same in every run) as ``params.NAME``."""
+        return self.param_keys + [f"params.{name}" for name in self.spec.params or {}]
 
 
 def with_params(document: dict[str, Any], params: dict[str, float] | None) -> dict[str, Any]:
