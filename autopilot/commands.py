@@ -392,7 +392,10 @@ def _set_param(core: AutopilotCore, command: SetParam) -> CommandResult:
         return _deny(f"unknown parameter {name[:32]!r}")
     v = _number(key, command.value)
     assert v is not None
-    _within(key, v, spec.min_value, spec.max_value, spec.unit)
+    in_range = spec.accepted(v)
+    if in_range is None:
+        _within(key, v, spec.min_value, spec.max_value, spec.unit)
+    v = float(in_range if in_range is not None else v)
     ftype = {f.name: f.type for f in fields(ControlParams)}[spec.field]
     if ftype in (int, "int"):
         if v != int(v):

@@ -239,6 +239,26 @@ def test_set_param(trimmed):
     assert res.result == R.DENIED and "bank_max_rad" in res.reason
 
 
+def test_a_range_end_sent_as_float32_is_that_end(trimmed):
+    """PARAM_SET carries float32: 0.02, BS_MBIAS_TAU's lower end, arrives as 0.0199999995
+    and is the end itself; a float32 value just outside an end is refused; the scenario
+    check judges a value as the handler will."""
+    from gcs_tools.flight.scenario import _check_params
+
+    core = fresh_core(trimmed)
+    lo = PARAM_TABLE["BS_MBIAS_TAU"].min_value
+    sent = float(np.float32(lo))
+    assert sent < lo
+    assert C.handle(core, C.SetParam("BS_MBIAS_TAU", sent)).accepted
+    assert core.params.moment_bias_tau_s == lo
+    below = float(np.nextafter(np.float32(lo), np.float32(0.0)))
+    res = C.handle(core, C.SetParam("BS_MBIAS_TAU", below))
+    assert res.result == R.DENIED and "BS_MBIAS_TAU" in res.reason
+    _check_params({"BS_MBIAS_TAU": lo})
+    with pytest.raises(ValueError, match="BS_MBIAS_TAU"):
+        _check_params({"BS_MBIAS_TAU": below})
+
+
 def test_param_table_is_consistent():
     p = ControlParams().validate()
     for name, spec in PARAM_TABLE.items():

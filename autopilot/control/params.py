@@ -413,6 +413,19 @@ class ParamSpec:
     unit: str
     """Unit of the value, for ground-station display."""
 
+    def accepted(self, value: float) -> float | None:
+        """``value`` if it is in range, the bound itself if ``value`` is that bound as
+        PARAM_SET's float32 carries it (0.02 arrives as 0.019999999552965164), else None.
+
+        A ground station that types a range's end gets that end, offline and over UDP."""
+        if self.min_value <= value <= self.max_value:
+            return value
+        as_sent = float(np.float32(value))
+        for bound in (self.min_value, self.max_value):
+            if as_sent == float(np.float32(bound)):
+                return bound
+        return None
+
 
 def _p(field_name: str, lo: float, hi: float, unit: str) -> ParamSpec:
     return ParamSpec(field_name, lo, hi, unit)

@@ -218,6 +218,8 @@ def _check_params(params: dict[str, float]) -> None:
     an integer (the command handler checks the same again at run time, with the live set)."""
     from dataclasses import fields
 
+    import numpy as np
+
     from autopilot.control.params import PARAM_TABLE, ControlParams
 
     if not params:
@@ -228,7 +230,9 @@ def _check_params(params: dict[str, float]) -> None:
         if spec is None:
             raise ValueError(f"params.{name}: unknown autopilot parameter (names as the "
                              f"ground station lists them, e.g. SPD_KV)")
-        if not math.isfinite(value) or not spec.min_value <= value <= spec.max_value:
+        # judged as the command handler judges what PARAM_SET carries: the float32 value
+        sent = float(np.float32(value)) if math.isfinite(value) else value
+        if not math.isfinite(value) or spec.accepted(sent) is None:
             raise ValueError(f"params.{name}: {value:g} is outside "
                              f"[{spec.min_value:g}, {spec.max_value:g}] {spec.unit}")
         if spec.field in ints and value != int(value):
