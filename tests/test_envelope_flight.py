@@ -13,7 +13,7 @@ scenarios ``scenarios/envelope-*.yaml`` with the default gains, asserted on simu
   the pull. At the issue's t = 36 s it is 10 s into a second loop (pitch 86 deg, 84 m/s,
   climbing at 61 deg with T/W 0.57): AUTOPILOT refuses beyond 80 deg of pitch, and even
   an optimistic point-mass recovery from there (instant roll to inverted, the best constant
-  alpha, full afterburner) bottoms at 74.6 m/s (lo-fi: 86 m/s at 36 s, 77.3): asserted,
+  alpha, full afterburner) bottoms at 74.6 m/s (lo-fi flight: 86 m/s, 77.3): asserted,
   so the 80 m/s target is kept at the hand-over where it is physically meaningful;
 - the speed law with the whole engine: +40 m/s at 8000 m / 200 m/s in AUTOPILOT within
   0.5 m/s 20 s after the step (in afterburner), the deceleration back by the unchanged law;
