@@ -20,6 +20,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
+import sitl.plant as sp
 from autopilot.control import law
 from gcs_tools.flight import kernel as kn
 from sitl.plant import plant_advance, plant_outputs
@@ -92,6 +93,29 @@ def t_advance(xs, us, dt, steps, params, n):
     acc = 0.0
     for k in range(n):
         x = plant_advance(xs[k], us[k], dt, steps, params)
+        acc += x[0]
+    return acc
+
+
+@nb.njit(cache=True)
+def t_loads(xs, us, params, n):
+    acc = 0.0
+    for k in range(n):
+        acc += sp.plant_loads(xs[k], us[k], params)[9]
+    return acc
+
+
+@nb.njit(cache=True)
+def t_advance_kernel(xs, us, dt, steps, params, n):
+    # as fly_segment advances: in place, the first derivative from the row's loads
+    work = np.empty((5, xs.shape[1]))
+    x = np.empty(xs.shape[1])
+    acc = 0.0
+    for k in range(n):
+        x[:] = xs[k]
+        loads = sp.plant_loads(x, us[k], params)
+        sp.plant_xdot_from_loads(x, us[k], params, loads, work[0])
+        sp.plant_advance_in_place_k1(x, us[k], dt, steps, params, work)
         acc += x[0]
     return acc
 
@@ -180,6 +204,10 @@ def main() -> None:
                                 ds, n)
     res["plant_advance (2 RK4)"] = best_of(rep, h["t_advance"], xs, us, DEFAULT_PLANT_DT_S, 2,
                                            params, n)
+    if hasattr(sp, "plant_advance_in_place_k1"):  # the kernel's way (after issue 12's k)
+        t_ld = best_of(rep, h["t_loads"], xs, us, params, n)
+        res["advance as the kernel (loads shared)"] = best_of(
+            rep, h["t_advance_kernel"], xs, us, DEFAULT_PLANT_DT_S, 2, params, n) - t_ld
     print(f"{scenario.name}: {n} rows per piece, best of {rep}")
     for k, v in res.items():
         print(f"  {k:34s} {v / n * 1e6:7.2f} us")

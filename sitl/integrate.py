@@ -71,11 +71,13 @@ def make_rk4_into(f_into: Any) -> Any:
     return steps
 
 
-def make_rk4_in_place(f_into: Any) -> Any:
+def make_rk4_in_place(f_into: Any, k1_given: bool = False) -> Any:
     """Compiled ``steps(t, x, u, dt, n, params, work)``: ``make_rk4_into``'s steps advancing
     ``x`` itself, with the caller's work vectors ``work`` (5 rows of ``x.size``), so a
     loop that integrates every period allocates nothing. The arithmetic is the same, operation
-    for operation: the same state comes out bit for bit."""
+    for operation: the same state comes out bit for bit. With ``k1_given`` the caller has put
+    ``f(t, x, u)`` in ``work[0]`` (a derivative it had computed anyway) and the first step
+    does not evaluate it again."""
 
     @nb.njit(cache=True)
     def steps(t, x, u, dt, n, params, work):
@@ -84,7 +86,8 @@ def make_rk4_in_place(f_into: Any) -> Any:
         h = 0.5 * dt
         for i in range(n):
             ti = t + i * dt
-            f_into(ti, x, u, params, k1)
+            if i > 0 or not k1_given:
+                f_into(ti, x, u, params, k1)
             for j in range(m):
                 tmp[j] = x[j] + h * k1[j]
             f_into(ti + h, tmp, u, params, k2)

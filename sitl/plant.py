@@ -243,9 +243,25 @@ def plant_xdot(t, x, u, params):
 @nb.njit(cache=True)
 def plant_xdot_into(t, x, u, params, out):
     """``plant_xdot`` writing into ``out`` (allocation-free, for the integrators)."""
+    plant_xdot_from_loads(x, u, params, _loads(x, u, params), out)
+
+
+@nb.njit(cache=True)
+def plant_loads(x, u, params):
+    """The air data, coefficients, thrust and body forces and moments at (x, u) that
+    :func:`plant_xdot_into` and :func:`plant_outputs` start from (a tuple). With a 4-long
+    ``u`` (still air) they do not depend on ``u``: the controls act through the actuator
+    states and the power level in ``x``."""
+    return _loads(x, u, params)
+
+
+@nb.njit(cache=True)
+def plant_xdot_from_loads(x, u, params, loads, out):
+    """:func:`plant_xdot_into` given ``loads = plant_loads(x, u', params)`` (``u'`` any
+    controls with ``u``'s wind, see :func:`plant_loads`): the same derivative into ``out``."""
     c = params
     (alpha, beta, vt, mach, qbar, ps, rho, temp, thrust, fx, fy, fz, ml, mm, mn,
-     cx, cy, cz, cl, cm, cn, oor, alt_oor) = _loads(x, u, params)
+     cx, cy, cz, cl, cm, cn, oor, alt_oor) = loads
     rigid_body_derivatives(x, fx, fy, fz, ml, mm, mn, c[C_MASS], c[C_JX], c[C_JY], c[C_JZ],
                            c[C_JXZ], c[C_HENG], c[C_G], out)
     throttle = min(max(u[0], 0.0), 1.0)
@@ -261,10 +277,17 @@ def plant_xdot_into(t, x, u, params, out):
 @nb.njit(cache=True)
 def plant_outputs(x, u, params):
     """Derived quantities at (x, u): see the ``Y_*`` indices. Specific force in body axes."""
+    y = np.empty(N_OUTPUTS)
+    plant_outputs_from_loads(x, params, _loads(x, u, params), y)
+    return y
+
+
+@nb.njit(cache=True)
+def plant_outputs_from_loads(x, params, loads, y):
+    """:func:`plant_outputs` given ``loads = plant_loads(x, u, params)``, into ``y``."""
     c = params
     (alpha, beta, vt, mach, qbar, ps, rho, temp, thrust, fx, fy, fz, ml, mm, mn,
-     cx, cy, cz, cl, cm, cn, oor, alt_oor) = _loads(x, u, params)
-    y = np.empty(N_OUTPUTS)
+     cx, cy, cz, cl, cm, cn, oor, alt_oor) = loads
     phi, theta, psi = euler_from_quat(x[6], x[7], x[8], x[9])
     y[Y_ALPHA], y[Y_BETA], y[Y_VT] = alpha, beta, vt
     y[Y_MACH], y[Y_QBAR], y[Y_PS], y[Y_RHO], y[Y_TEMP] = mach, qbar, ps, rho, temp
@@ -281,7 +304,6 @@ def plant_outputs(x, u, params):
     y[Y_CX], y[Y_CY], y[Y_CZ], y[Y_CL], y[Y_CM], y[Y_CN] = cx, cy, cz, cl, cm, cn
     y[Y_LEF_CMD] = lef_command_deg(alpha, x[18], qbar / ps) * DEG_TO_RAD
     y[Y_AERO_OOR], y[Y_ALT_OOR] = oor, alt_oor
-    return y
 
 
 def check_inputs(x: np.ndarray, u: np.ndarray) -> None:
@@ -306,6 +328,7 @@ def check_inputs(x: np.ndarray, u: np.ndarray) -> None:
 
 plant_rk4_steps = make_rk4_into(plant_xdot_into)
 plant_rk4_steps_in_place = make_rk4_in_place(plant_xdot_into)
+plant_rk4_steps_in_place_k1 = make_rk4_in_place(plant_xdot_into, k1_given=True)
 
 
 @nb.njit(cache=True)
@@ -319,6 +342,13 @@ def plant_advance_in_place(x, u, dt, n_steps, params, work):
     """:func:`plant_advance` of ``x`` in place, with work vectors ``work`` (5 rows of
     ``N_STATE``): the same new state, bit for bit, without allocating."""
     plant_rk4_steps_in_place(0.0, x, u, dt, n_steps, params, work)
+
+
+@nb.njit(cache=True)
+def plant_advance_in_place_k1(x, u, dt, n_steps, params, work):
+    """:func:`plant_advance_in_place` with ``work[0]`` holding the derivative at ``x`` under
+    ``u`` already (``plant_xdot_from_loads``): the same new state, one derivative fewer."""
+    plant_rk4_steps_in_place_k1(0.0, x, u, dt, n_steps, params, work)
 
 
 @nb.njit(cache=True, parallel=True)

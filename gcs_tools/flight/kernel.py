@@ -16,7 +16,8 @@ Python loop runs through objects, on plain float arrays:
 4. the command through the wire: ``encode_actuator_controls``' normalisation and float32
    rounding (inf for a channel beyond float32), ``sitl.link.ActuatorDecoder``'s clamping;
 5. the record row (the columns ``fill_plant_columns`` / ``fill_autopilot_columns`` write and
-   ``WIRE_FIELDS``), and two RK4 steps (``plant_advance``, in place: the same state).
+   ``WIRE_FIELDS``), and two RK4 steps (``plant_advance``, in place, its first derivative
+   from the loads of step 1: the same state).
 
 Anything unusual on a row (divergence, a float32 overflow, a frame the core would not step on,
 a NaN command) stops the call with status :data:`PYTHON` *before* the row changes anything:
@@ -69,8 +70,10 @@ from sitl.plant import (
     Y_THETA,
     Y_THRUST,
     Y_VT,
-    plant_advance_in_place,
-    plant_outputs,
+    plant_advance_in_place_k1,
+    plant_loads,
+    plant_outputs_from_loads,
+    plant_xdot_from_loads,
 )
 from sitl.units import RAD_TO_DEG
 
@@ -299,14 +302,16 @@ def _record(row, cols, x, u, y, nav, out, diag_cols, diag_idx, diag_scale):
 
 @nb.njit(cache=True)
 def _observe(k, period_usec, x, u, params, y, w, nav):
-    """Steps 1-2 of row ``k``: outputs, divergence, the frame as decoded; False: Python."""
-    y[:] = plant_outputs(x, u, params)
+    """Steps 1-2 of row ``k``: outputs, divergence, the frame as decoded; ``(ok, loads)``,
+    not ok: Python. ``loads`` (``plant_loads`` at ``x``) also start the next RK4 step."""
+    loads = plant_loads(x, u, params)
+    plant_outputs_from_loads(x, params, loads, y)
     if _diverged(x, y):
-        return False
+        return False, loads
     if not wire_values(x, u, y, w):
-        return False
+        return False, loads
     decode_nav(k * period_usec, w, nav)
-    return True
+    return True, loads
 
 
 @nb.njit(cache=True)
@@ -342,16 +347,21 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
     observed last: ``observed`` says row ``k`` already is), ``last_nav``/``out`` (decoded
     frame and law output of the last law step), ``data``/``wire`` (record rows), ``states``
     (the true state per row when it has rows: the wind columns are filled in Python).
-    ``tgt`` and ``P`` are the core's and do not change within a call."""
+    ``tgt`` and ``P`` are the core's and do not change within a call. ``u`` has the four
+    controls only (still air): the plant's loads at a row's state are then those of the
+    first RK4 derivative after the command (``plant_loads``), computed once."""
     w = np.empty(_NW)
     a = np.empty(law.N_N)
     o = np.empty(law.O_N)
     u_next = np.empty(4)
-    rk4_work = np.empty((5, x.size))  # plant_advance_in_place's: nothing allocated per row
+    rk4_work = np.empty((5, x.size))  # the RK4's work vectors: nothing allocated per row
     period = clock[3]
+    loads = plant_loads(x, u, params)  # row k's, when the last call observed it
     while k < n_rows:
-        if not observed and not _observe(k, period_usec, x, u, params, y, w, nav):
-            return k, PYTHON
+        if not observed:
+            ok, loads = _observe(k, period_usec, x, u, params, y, w, nav)
+            if not ok:
+                return k, PYTHON
         if k == k_end:
             return k, REACHED
         observed = False
@@ -372,7 +382,8 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
             states[k] = x
         u[:] = u_next
         if k + 1 < n_rows:
-            plant_advance_in_place(x, u, plant_dt, plant_steps, params, rk4_work)
+            plant_xdot_from_loads(x, u, params, loads, rk4_work[0])
+            plant_advance_in_place_k1(x, u, plant_dt, plant_steps, params, rk4_work)
         k += 1
     return k, FINISHED
 
@@ -605,12 +616,30 @@ class CompiledFleet:
         k_stop = np.zeros(n, dtype=np.int64)
         status = np.zeros(n, dtype=np.int64)
         cols, diag_cols, diag_idx, diag_scale = self.maps
-        fly_batch(which.astype(np.int64), self.ks, k_ends, self.n_rows, self.observed,
-                  self.row0, self.srow0, self.period_usec, self.plant_dt_s, self.plant_steps,
-                  self.params, self.xs, self.us, P2, coef2, ac2, eng2, mems2, tgts2,
-                  self.clocks, self.ys, self.navs, self.last_navs, self.outs, self.data,
-                  self.wire, self.states, cols, diag_cols, diag_idx, diag_scale, k_stop,
-                  status)
+        if which.size == 1:  # one aircraft: no parallel region (its idle thread would spin)
+            i = int(which[0])
+            r0, r1, s0, s1 = (int(v) for v in (self.row0[i], self.row0[i + 1],
+                                               self.srow0[i], self.srow0[i + 1]))
+            k_stop[i], status[i] = fly_segment(
+                self.ks[i], k_ends[i], self.n_rows[i], bool(self.observed[i] != 0),
+                self.period_usec, self.plant_dt_s, self.plant_steps, self.params[i],
+                self.xs[i], self.us[i], P2[i], coef2[i], ac2[i], eng2[i], mems2[i], tgts2[i],
+                self.clocks[i], self.ys[i], self.navs[i], self.last_navs[i], self.outs[i],
+                self.data[r0:r1], self.wire[r0:r1], self.states[s0:s1], cols, diag_cols,
+                diag_idx, diag_scale)
+            return k_stop, status
+        # the aircraft go to the threads one at a time (chunks of one, not one block per
+        # thread): they differ in cost, and a thread the machine delays would hold up the call
+        chunk = nb.set_parallel_chunksize(1)
+        try:
+            fly_batch(which.astype(np.int64), self.ks, k_ends, self.n_rows, self.observed,
+                      self.row0, self.srow0, self.period_usec, self.plant_dt_s,
+                      self.plant_steps, self.params, self.xs, self.us, P2, coef2, ac2, eng2,
+                      mems2, tgts2, self.clocks, self.ys, self.navs, self.last_navs,
+                      self.outs, self.data, self.wire, self.states, cols, diag_cols,
+                      diag_idx, diag_scale, k_stop, status)
+        finally:
+            nb.set_parallel_chunksize(chunk)
         return k_stop, status
 
     def _continue(self, i: int, k_stop: int, status: int, bar: Any) -> None:
