@@ -340,6 +340,30 @@ def _control(P, coef, ac, eng, mem, tgt, period, clock, nav, a, out):
 def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, params, x, u,
                 P, coef, ac, eng, mem, tgt, clock, y, nav, last_nav, out, data, wire, states,
                 cols, diag_cols, diag_idx, diag_scale):
+    """Fly rows ``k`` .. ``k_end``: :func:`_fly_rows` on copies of the per-aircraft vectors
+    it writes every row, written back when it returns. In a batch those vectors are rows of
+    arrays shared by the aircraft, and a neighbour's row on another thread shares their
+    cache lines (false sharing: each write would take the line from the other core)."""
+    xl, ul, meml, clockl = x.copy(), u.copy(), mem.copy(), clock.copy()
+    yl, navl, last_navl, outl = y.copy(), nav.copy(), last_nav.copy(), out.copy()
+    kk, st = _fly_rows(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, params,
+                       xl, ul, P, coef, ac, eng, meml, tgt, clockl, yl, navl, last_navl, outl,
+                       data, wire, states, cols, diag_cols, diag_idx, diag_scale)
+    x[:] = xl
+    u[:] = ul
+    mem[:] = meml
+    clock[:] = clockl
+    y[:] = yl
+    nav[:] = navl
+    last_nav[:] = last_navl
+    out[:] = outl
+    return kk, st
+
+
+@nb.njit(cache=True)
+def _fly_rows(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, params, x, u,
+              P, coef, ac, eng, mem, tgt, clock, y, nav, last_nav, out, data, wire, states,
+              cols, diag_cols, diag_idx, diag_scale):
     """Fly rows ``k`` .. ``k_end`` (see the module docstring); returns ``(row, status)``.
 
     In/out: ``x`` (plant state), ``u`` (controls applied), ``mem`` (controller memory),
