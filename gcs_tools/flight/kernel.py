@@ -652,18 +652,14 @@ class CompiledFleet:
                 self.data[r0:r1], self.wire[r0:r1], self.states[s0:s1], cols, diag_cols,
                 diag_idx, diag_scale)
             return k_stop, status
-        # the aircraft go to the threads one at a time (chunks of one, not one block per
-        # thread): they differ in cost, and a thread the machine delays would hold up the call
-        chunk = nb.set_parallel_chunksize(1)
-        try:
-            fly_batch(which.astype(np.int64), self.ks, k_ends, self.n_rows, self.observed,
-                      self.row0, self.srow0, self.period_usec, self.plant_dt_s,
-                      self.plant_steps, self.params, self.xs, self.us, P2, coef2, ac2, eng2,
-                      mems2, tgts2, self.clocks, self.ys, self.navs, self.last_navs,
-                      self.outs, self.data, self.wire, self.states, cols, diag_cols,
-                      diag_idx, diag_scale, k_stop, status)
-        finally:
-            nb.set_parallel_chunksize(chunk)
+        # numba's default schedule (one block of aircraft per thread): measured faster here
+        # than handing them out one at a time (set_parallel_chunksize(1))
+        fly_batch(which.astype(np.int64), self.ks, k_ends, self.n_rows, self.observed,
+                  self.row0, self.srow0, self.period_usec, self.plant_dt_s, self.plant_steps,
+                  self.params, self.xs, self.us, P2, coef2, ac2, eng2, mems2, tgts2,
+                  self.clocks, self.ys, self.navs, self.last_navs, self.outs, self.data,
+                  self.wire, self.states, cols, diag_cols, diag_idx, diag_scale, k_stop,
+                  status)
         return k_stop, status
 
     def _continue(self, i: int, k_stop: int, status: int, bar: Any) -> None:
