@@ -16,7 +16,8 @@ Python loop runs through objects, on plain float arrays:
 4. the command through the wire: ``encode_actuator_controls``' normalisation and float32
    rounding (inf for a channel beyond float32), ``sitl.link.ActuatorDecoder``'s clamping;
 5. the record row (the columns ``fill_plant_columns`` / ``fill_autopilot_columns`` write and
-   ``WIRE_FIELDS``), and two RK4 steps (``plant_advance``, in place: the same state).
+   ``WIRE_FIELDS``), and two RK4 steps (``plant_advance``, in place, its first derivative
+   from the loads of step 1: the same state).
 
 With an active plant environment (``sitl.environment.PlantEnvironment``: wind, turbulence,
 gusts, sensor errors, delay, faults) its buffer ``env`` (:mod:`gcs_tools.flight.kernel_env`)
@@ -74,8 +75,11 @@ from sitl.plant import (
     Y_THETA,
     Y_THRUST,
     Y_VT,
-    plant_advance_in_place,
+    plant_advance_in_place_k1,
+    plant_loads,
     plant_outputs,
+    plant_outputs_from_loads,
+    plant_xdot_from_loads,
 )
 from sitl.units import RAD_TO_DEG
 
@@ -313,14 +317,16 @@ def _record(row, cols, x, u, y, nav, out, diag_cols, diag_idx, diag_scale):
 
 @nb.njit(cache=True)
 def _observe(k, period_usec, x, u, params, y, w, nav):
-    """Steps 1-2 of row ``k``: outputs, divergence, the frame as decoded; False: Python."""
-    y[:] = plant_outputs(x, u, params)
+    """Steps 1-2 of row ``k``: outputs, divergence, the frame as decoded; ``(ok, loads)``,
+    not ok: Python. ``loads`` (``plant_loads`` at ``x``) also start the next RK4 step."""
+    loads = plant_loads(x, u, params)
+    plant_outputs_from_loads(x, params, loads, y)
     if _diverged(x, y):
-        return False
+        return False, loads
     if not wire_values(x, u, y, w):
-        return False
+        return False, loads
     decode_nav(k * period_usec, w, nav)
-    return True
+    return True, loads
 
 
 @nb.njit(cache=True)
@@ -367,6 +373,30 @@ def _control(P, coef, ac, eng, mem, tgt, period, clock, nav, a, out):
 def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, params, x, u,
                 P, coef, ac, eng, mem, tgt, clock, y, nav, last_nav, out, data, wire, states,
                 cols, diag_cols, diag_idx, diag_scale, env):
+    """Fly rows ``k`` .. ``k_end``: :func:`_fly_rows` on copies of the per-aircraft vectors
+    it writes every row, written back when it returns. In a batch those vectors are rows of
+    arrays shared by the aircraft, and a neighbour's row on another thread shares their
+    cache lines (false sharing: each write would take the line from the other core)."""
+    xl, ul, meml, clockl = x.copy(), u.copy(), mem.copy(), clock.copy()
+    yl, navl, last_navl, outl = y.copy(), nav.copy(), last_nav.copy(), out.copy()
+    kk, st = _fly_rows(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, params,
+                       xl, ul, P, coef, ac, eng, meml, tgt, clockl, yl, navl, last_navl, outl,
+                       data, wire, states, cols, diag_cols, diag_idx, diag_scale, env)
+    x[:] = xl
+    u[:] = ul
+    mem[:] = meml
+    clock[:] = clockl
+    y[:] = yl
+    nav[:] = navl
+    last_nav[:] = last_navl
+    out[:] = outl
+    return kk, st
+
+
+@nb.njit(cache=True)
+def _fly_rows(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, params, x, u,
+              P, coef, ac, eng, mem, tgt, clock, y, nav, last_nav, out, data, wire, states,
+              cols, diag_cols, diag_idx, diag_scale, env):
     """Fly rows ``k`` .. ``k_end`` (see the module docstring); returns ``(row, status)``.
 
     In/out: ``x`` (plant state), ``u`` (controls applied), ``mem`` (controller memory),
@@ -375,7 +405,10 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
     frame and law output of the last law step), ``data``/``wire`` (record rows), ``states``
     (the true state and the wind held per row when it has rows: the wind columns are filled
     in Python), ``env`` (the plant environment's buffer, ``kernel_env``; empty: none).
-    ``tgt`` and ``P`` are the core's and do not change within a call."""
+    ``tgt`` and ``P`` are the core's and do not change within a call. Without an
+    environment ``u`` has the four controls only (still air): the plant's loads at a row's
+    state are then those of the first RK4 derivative after the command (``plant_loads``),
+    computed once."""
     has_env = env.size > 0
     ext = np.empty(N_INPUT)
     v_out = np.empty(sn.N_VALUES)
@@ -385,13 +418,17 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
     a = np.empty(law.N_N)
     o = np.empty(law.O_N)
     u_next = np.empty(4)
-    rk4_work = np.empty((5, x.size))  # plant_advance_in_place's: nothing allocated per row
+    rk4_work = np.empty((5, x.size))  # the RK4's work vectors: nothing allocated per row
     period = clock[3]
+    loads = plant_loads(x, u, params)  # row k's, when the last call observed it
     while k < n_rows:
-        if not observed and not (
-                _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v_out)
-                if has_env else _observe(k, period_usec, x, u, params, y, w, nav)):
-            return k, PYTHON
+        if not observed:
+            if has_env:
+                ok = _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v_out)
+            else:
+                ok, loads = _observe(k, period_usec, x, u, params, y, w, nav)
+            if not ok:
+                return k, PYTHON
         if k == k_end:
             return k, REACHED
         observed = False
@@ -417,7 +454,8 @@ def fly_segment(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, 
             ke.env_commit_sample(env)
         if k + 1 < n_rows:
             if not has_env:
-                plant_advance_in_place(x, u, plant_dt, plant_steps, params, rk4_work)
+                plant_xdot_from_loads(x, u, params, loads, rk4_work[0])
+                plant_advance_in_place_k1(x, u, plant_dt, plant_steps, params, rk4_work)
             elif not ke.env_advance(env, x, u, params, plant_steps, ext, noise_row, out6):
                 return k + 1, ENV_ERROR
         k += 1
@@ -665,6 +703,20 @@ class CompiledFleet:
         k_stop = np.zeros(n, dtype=np.int64)
         status = np.zeros(n, dtype=np.int64)
         cols, diag_cols, diag_idx, diag_scale = self.maps
+        if which.size == 1:  # one aircraft: no parallel region (its idle thread would spin)
+            i = int(which[0])
+            r0, r1, s0, s1 = (int(v) for v in (self.row0[i], self.row0[i + 1],
+                                               self.srow0[i], self.srow0[i + 1]))
+            k_stop[i], status[i] = fly_segment(
+                self.ks[i], k_ends[i], self.n_rows[i], bool(self.observed[i] != 0),
+                self.period_usec, self.plant_dt_s, self.plant_steps, self.params[i],
+                self.xs[i], self.us[i], P2[i], coef2[i], ac2[i], eng2[i], mems2[i], tgts2[i],
+                self.clocks[i], self.ys[i], self.navs[i], self.last_navs[i], self.outs[i],
+                self.data[r0:r1], self.wire[r0:r1], self.states[s0:s1], cols, diag_cols,
+                diag_idx, diag_scale, self.envs[self.env0[i]:self.env0[i + 1]])
+            return k_stop, status
+        # numba's default schedule (one block of aircraft per thread): measured faster here
+        # than handing them out one at a time (set_parallel_chunksize(1))
         fly_batch(which.astype(np.int64), self.ks, k_ends, self.n_rows, self.observed,
                   self.row0, self.srow0, self.period_usec, self.plant_dt_s, self.plant_steps,
                   self.params, self.xs, self.us, P2, coef2, ac2, eng2, mems2, tgts2,
