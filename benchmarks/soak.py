@@ -9,7 +9,8 @@ fly ``--sim-s`` of simulation time while
 - two ground stations (``benchmarks/soak_gcs.py``, child processes on THE ground-station
   client ``gcs_tools.link``) send random valid commands and parameter sets, one action per
   simulated second each: station 0 listens where the autopilot sends (``--gcs``), station 1
-  connects out to its ``--gcs-listen`` port;
+  connects out to its ``--gcs-listen`` port; the plant starts (and with it the flight) only
+  once both have heard the autopilot's HEARTBEAT, so both see the flight from t = 0;
 - a sender in this process puts ``--garbage`` datagrams (random bytes, truncated and
   corrupted MAVLink frames; each checked to hold no valid frame) on each of the three
   sockets: the plant's, the autopilot's plant socket and its ground-station socket, at
@@ -53,6 +54,7 @@ import json
 import os
 import random
 import re
+import select
 import signal
 import socket
 import subprocess
@@ -333,37 +335,65 @@ def _send_garbage(cfg: SoakConfig, targets: dict[str, tuple[str, int]], run: _Ru
             stop.wait(max(0.0, next_wall - time.monotonic()))
 
 
+def _wait_heard(p: subprocess.Popen[str], index: int, timeout_s: float) -> None:
+    """Until ground station ``index`` prints ``heard`` (the vehicle's first HEARTBEAT)."""
+    assert p.stdout is not None
+    end = time.monotonic() + timeout_s
+    while (left := end - time.monotonic()) > 0.0:
+        # the pipe holds nothing else yet: its "port" line was read before the autopilot
+        # existed, so select sees what TextIOWrapper has not buffered
+        if select.select([p.stdout], [], [], left)[0]:
+            line = p.stdout.readline()
+            if line.strip() == "heard":
+                return
+            if not line:
+                break
+    raise RuntimeError(f"ground station {index} did not hear the autopilot within "
+                       f"{timeout_s:g} s (exit {p.poll()})")
+
+
 def _start(cfg: SoakConfig, run: _Run) -> dict[str, tuple[str, int]]:
     """Start the four processes; the addresses garbage goes to. The control kernels are
     compiled into numba's cache first (a process of its own), so a cold cache cannot stall
-    the autopilot's first frames while the garbage fills its sockets."""
+    the autopilot's first frames while the garbage fills its sockets.
+
+    The plant comes last, once both stations have heard the autopilot: the flight starts
+    when the plant is up (``--speed max``, ~10-15x real time), so a station still finding
+    the autopilot would miss a wall-clock-dependent stretch of simulated flight. Its port is
+    reserved by a socket of ours until just before it starts (the autopilot's heartbeats to
+    it land there meanwhile)."""
     subprocess.run([sys.executable, "-c", "from autopilot.control.params import ControlParams; "
                     "from autopilot.core import AutopilotCore; "
                     "AutopilotCore(ControlParams()).warm_up()"], check=True, cwd=ROOT)
     gcs0, port0 = _station(f"udpin:{HOST}:0", 0, cfg)
     run.procs["gcs0"] = gcs0
     run.ports["gcs0"] = port0
+    listen_port = _free_udp_port()
+    gcs1, port1 = _station(f"udpout:{HOST}:{listen_port}", 1, cfg)
+    run.procs["gcs1"] = gcs1
+    run.ports["gcs1"] = port1
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as plant_reserve:
+        plant_reserve.bind((HOST, 0))
+        plant_port = int(plant_reserve.getsockname()[1])
+        ap = subprocess.Popen(
+            [sys.executable, "-m", "autopilot.cli", "--sim", f"{HOST}:{plant_port}",
+             "--gcs", f"{HOST}:{port0}", "--gcs-listen", f"{HOST}:{listen_port}",
+             "--mode", "AUTOPILOT"],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            text=True, start_new_session=True, cwd=ROOT)
+        run.procs["autopilot"] = ap
+        run.ap_out = _Lines(ap.stderr)
+        m = run.ap_out.wait_for(_AP_PORTS, 120.0)
+        _wait_heard(gcs0, 0, 60.0)
+        _wait_heard(gcs1, 1, 60.0)
     plant = subprocess.Popen(
-        [sys.executable, "-m", "sitl.cli", "serve", *TRIM, "--listen", f"{HOST}:0",
+        [sys.executable, "-m", "sitl.cli", "serve", *TRIM, "--listen", f"{HOST}:{plant_port}",
          "--speed", "max", "--duration-s", str(cfg.sim_s), "--status-interval-s", "0.2"],
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         text=True, start_new_session=True, cwd=ROOT)
     run.procs["plant"] = plant
     run.plant_out = _Lines(plant.stderr)
-    plant_port = int(run.plant_out.wait_for(LISTENING, 120.0).group(2))
-    listen_port = _free_udp_port()
-    gcs1, port1 = _station(f"udpout:{HOST}:{listen_port}", 1, cfg)
-    run.procs["gcs1"] = gcs1
-    run.ports["gcs1"] = port1
-    ap = subprocess.Popen(
-        [sys.executable, "-m", "autopilot.cli", "--sim", f"{HOST}:{plant_port}",
-         "--gcs", f"{HOST}:{port0}", "--gcs-listen", f"{HOST}:{listen_port}",
-         "--mode", "AUTOPILOT"],
-        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        text=True, start_new_session=True, cwd=ROOT)
-    run.procs["autopilot"] = ap
-    run.ap_out = _Lines(ap.stderr)
-    m = run.ap_out.wait_for(_AP_PORTS, 120.0)
+    run.plant_out.wait_for(LISTENING, 120.0)
     run.ports.update(plant=plant_port, ap_plant=int(m.group(1)), ap_gcs=int(m.group(2)))
     return {"plant": (HOST, plant_port), "ap_plant": (HOST, int(m.group(1))),
             "ap_gcs": (HOST, int(m.group(2)))}

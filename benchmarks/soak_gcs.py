@@ -3,8 +3,9 @@ simulation time, through THE ground-station client (``gcs_tools.link``).
 
 Run as a child process by the soak (``python benchmarks/soak_gcs.py JSON``): it opens a
 :class:`~gcs_tools.link.adapters.BlockingLink` (``udpin``: the autopilot's ``--gcs`` target;
-``udpout``: a station that connects out to ``--gcs-listen``), prints ``port N`` once bound,
-flies until a line arrives on stdin, then prints one JSON summary line.
+``udpout``: a station that connects out to ``--gcs-listen``), prints ``port N`` once bound
+and ``heard`` at the vehicle's first HEARTBEAT, flies until a line arrives on stdin, then
+prints one JSON summary line.
 
 What it sends (one action every ``period_s`` of the simulation time it receives, from a
 ``random.Random`` seeded by the soak's seed and the station's index):
@@ -115,7 +116,11 @@ class StationConfig:
     period_s: float = 1.0
     """Simulation time between two actions [s]."""
     first_heartbeat_s: float = 0.05
-    """HEARTBEAT period until the first telemetry (found at once) [s, wall]."""
+    """HEARTBEAT period until the first telemetry [s, wall]; until the vehicle's HEARTBEAT
+    has been heard each one goes with a REQUEST_MESSAGE(HEARTBEAT): the autopilot learns of
+    a station from its traffic and streams to it at once, but the station takes nothing from
+    a vehicle it has not identified by a HEARTBEAT, which comes unasked only at 1 Hz (wall)
+    or on a mode change -- 10-16 s of simulation time at ``--speed max``."""
 
 
 def _float32(v: float) -> float:
@@ -246,6 +251,8 @@ class Station:
         self.link.listeners.append(self._on_event)
         self.plan = Plan(cfg)
         self.mode: int | None = None
+        self.heard = False
+        """A vehicle HEARTBEAT has arrived (announced with a line ``heard`` on stdout)."""
         self.first_t: float | None = None
         self.last_t: float | None = None
         self.max_gap_s = 0.0
@@ -277,6 +284,9 @@ class Station:
                 self.max_gap_s, self.max_gap_at_s = t - self.last_t, self.last_t
             self.last_t = t
         elif isinstance(ev, VehicleHeartbeat):
+            if not self.heard:  # the soak starts the flight once both stations have heard
+                self.heard = True
+                print("heard", flush=True)
             self.mode = ev.custom_mode
         elif isinstance(ev, StatusText):
             self.texts[ev.severity] += 1
@@ -318,7 +328,12 @@ class Station:
     def fly(self, stop: threading.Event) -> None:
         next_t = self.cfg.period_s * (1.0 + 0.5 * self.cfg.index)
         step = 0
+        next_request_wall = -math.inf
         while not stop.is_set():
+            now = time.monotonic()
+            if self.proto.target is None and now >= next_request_wall:
+                self.proto.send_request_heartbeat()  # answered at once (see StationConfig)
+                next_request_wall = now + self.cfg.first_heartbeat_s
             self.link.pump(0.02)
             t = self.last_t
             if t is None or t < next_t:
