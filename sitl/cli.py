@@ -124,10 +124,11 @@ def _serve_jsbsim(args: argparse.Namespace, config: Any, server_config: Any, env
     if args.aero != "hifi" or args.xcg != 0.35:
         raise ValueError("--plant jsbsim flies JSBSim's own aerodynamics, mass and CG: --aero "
                          "and --xcg do not apply (the environment's uncertainty: moves them)")
-    if args.gamma_deg != 0.0 or args.turn_rate_deg_s != 0.0:
-        raise ValueError("--plant jsbsim trims straight and level flight only")
+    if args.gamma_deg != 0.0:
+        raise ValueError("--plant jsbsim trims level flight only (wings level or turning)")
     params = build_params()
-    running = jsbsim_environment(args.altitude_m, args.airspeed_mps, params, env)
+    running = jsbsim_environment(args.altitude_m, args.airspeed_mps, params, env,
+                                 args.turn_rate_deg_s)
     tr = running.trim
     x0, u0 = running.initial_state(tr.state), np.asarray(tr.controls, dtype=float).copy()
     if not args.quiet:

@@ -1,15 +1,20 @@
 """JSBSim's F-16 trimmed in a steady coordinated turn (issue 15): the trim of ``sitl.trim``
-(S&L Sect. 3.6) on JSBSim's own accelerations, its bank against our plant's, and the turn
-flown open loop. Simulation-time physics only; no wall clock."""
+(S&L Sect. 3.6) on JSBSim's own accelerations, its bank against our plant's, the turn flown
+open loop, and a scenario starting in it (offline and over UDP, byte for byte).
+Simulation-time physics and records only; no wall clock."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from gcs_tools.cli import main as gcs_main
+from gcs_tools.flight.scenario import parse_scenario
+from gcs_tools.flight.simulate import simulate, write_outputs
 from sitl.eom import euler_from_quat
 from sitl.jsbsim.plant import E_AX, E_AY, E_AZ, TRIM_TOL_MPS2, JsbsimError, JsbsimPlant
 from sitl.jsbsim.trim import trim_jsbsim
@@ -88,6 +93,45 @@ def test_the_trimmed_turn_holds_open_loop(params) -> None:
     # at most 0.04 m
     assert abs(-x[2] - ALT_M) < 0.25
     assert np.linalg.norm(x[3:6]) == pytest.approx(VT_MPS, abs=0.01)
+
+
+TURNING = {
+    "name": "jsbsim-turn",
+    "aircraft": {"plant": "jsbsim"},
+    "trim": {"altitude_m": ALT_M, "airspeed_mps": VT_MPS, "turn_rate_deg_s": TURN_DEG_S},
+    "duration_s": 2.0,
+    "commands": [],
+}
+
+
+def test_a_scenario_starts_in_the_turn_on_jsbsim(tmp_path: Path, capsys) -> None:
+    import yaml
+
+    scenario = parse_scenario(TURNING)
+    r = simulate(scenario)
+    c = r.columns
+    assert scenario.trim.model_dump()["turn_rate_deg_s"] == TURN_DEG_S
+    assert r.modes[0] == "ATTITUDE"
+    # the attitude hold keeps the trim's bank (measured within 0.013 deg), so the turn goes
+    # on at the trim's rate (measured 3.007 deg/s) and level (measured +3 mm)
+    assert np.max(np.abs(np.asarray(c["phi_deg"]) - r.trim["phi_deg"])) < 0.05
+    t = np.asarray(c["t_s"])
+    rate = (c["psi_deg"][-1] - c["psi_deg"][0]) / (t[-1] - t[0])
+    assert rate == pytest.approx(TURN_DEG_S, rel=1e-2)
+    assert np.max(np.abs(np.asarray(c["altitude_m"]) - ALT_M)) < 0.1
+    # a wings-level scenario's record does not name the turn rate (byte-identical to before)
+    level = {**TURNING, "trim": {"altitude_m": ALT_M, "airspeed_mps": VT_MPS}}
+    assert "turn_rate_deg_s" not in parse_scenario(level).trim.model_dump()
+    # over UDP (``f16-sitl serve --plant jsbsim --turn-rate-deg-s 3``) the same bytes
+    offline = tmp_path / "offline"
+    write_outputs(r, offline, figures=False)
+    scn = tmp_path / "turn.yaml"
+    scn.write_text(yaml.safe_dump(TURNING))
+    out = tmp_path / "udp"
+    assert gcs_main(["run", str(scn), "--launch", "--speed", "max", "--out", str(out),
+                     "--no-figures"]) == 0, capsys.readouterr().err
+    for name in ("timeseries.csv", "metrics.json"):
+        assert (out / name).read_bytes() == (offline / name).read_bytes(), name
 
 
 def test_an_untrimmable_turn_names_its_residuals(params) -> None:

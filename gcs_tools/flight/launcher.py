@@ -397,6 +397,8 @@ def _plant_argv(cfg: LaunchConfig, s: Scenario, log: Path,
             "--airspeed-mps", repr(s.trim.airspeed_mps), "--xcg", repr(s.aircraft.xcg),
             "--aero", s.aircraft.aero, *(["--plant", s.aircraft.plant]
                                          if s.aircraft.plant != "tp1538" else []),
+            *(["--turn-rate-deg-s", repr(s.trim.turn_rate_deg_s)]
+              if s.trim.turn_rate_deg_s != 0.0 else []),
             "--listen", f"{HOST}:0", "--speed", cfg.speed,
             "--hold-at-start", "--log-csv", str(log), "--log-format", "f64", "--quiet",
             "--status-interval-s", "0",

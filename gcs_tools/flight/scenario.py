@@ -5,7 +5,7 @@ A scenario is YAML::
     name: paper-altitude
     aircraft: {aero: hifi, xcg: 0.35}       # hifi | lofi; CG as a fraction of the MAC;
                                             # plant: tp1538 (default) | jsbsim
-    trim: {altitude_m: 4500, airspeed_mps: 175}
+    trim: {altitude_m: 4500, airspeed_mps: 175}   # turn_rate_deg_s: 3 starts in a turn
     duration_s: 60
     commands:                               # applied at simulation time at_s; keys may combine
       - {at_s: 0, mode: AUTOPILOT}
@@ -99,6 +99,8 @@ NZ_MIN_G, NZ_MAX_G = -3.0, 9.0
 ALTITUDE_MIN_M, ALTITUDE_MAX_M = 100.0, 15000.0
 AIRSPEED_MIN_MPS, AIRSPEED_MAX_MPS = 80.0, 400.0
 CLIMB_RATE_MAX_MPS = 100.0
+TURN_RATE_MAX_DEG_S = 30.0
+"""Fastest trim turn [deg/s] (``sitl.trim.TrimTarget``'s bound)."""
 DURATION_MAX_S = 3600.0
 """Longest offline run [s] (an hour at 100 Hz is 360k rows: anything longer is a typo)."""
 
@@ -148,7 +150,7 @@ class Aircraft(BaseModel):
 
 
 class TrimCondition(BaseModel):
-    """Wings-level, straight and level trim the run starts from."""
+    """The level trim the run starts from: wings level, or a steady coordinated turn."""
 
     model_config = _STRICT
 
@@ -156,6 +158,17 @@ class TrimCondition(BaseModel):
     """Trim altitude above MSL [m]."""
     airspeed_mps: float = Field(ge=AIRSPEED_MIN_MPS, le=AIRSPEED_MAX_MPS)
     """Trim true airspeed [m/s]."""
+    turn_rate_deg_s: float = Field(default=0.0, ge=-TURN_RATE_MAX_DEG_S,
+                                   le=TURN_RATE_MAX_DEG_S)
+    """Heading rate of a steady coordinated turn [deg/s], positive right (``sitl.trim``,
+    S&L Sect. 3.6); 0, the default, is wings-level flight."""
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: Any) -> Any:
+        out = handler(self)
+        if isinstance(out, dict) and self.turn_rate_deg_s == 0.0:
+            out.pop("turn_rate_deg_s", None)  # wings-level records stay as they were
+        return out
 
 
 class _Targets(BaseModel):

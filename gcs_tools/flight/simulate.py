@@ -286,7 +286,7 @@ def trim_scenario(scenario: Scenario) -> tuple[np.ndarray, Any, float]:
 
         try:
             params, tr = jsbsim_trim(scenario.trim.altitude_m, scenario.trim.airspeed_mps,
-                                     scenario.environment())
+                                     scenario.environment(), scenario.trim.turn_rate_deg_s)
         except ValueError as e:
             raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}"
                                 ) from None
@@ -297,7 +297,8 @@ def trim_scenario(scenario: Scenario) -> tuple[np.ndarray, Any, float]:
         config = scenario.uncertainty.plant_config(config)
     params = _plant_params(config).copy()
     try:
-        tr = cached_trim(TrimTarget(scenario.trim.altitude_m, scenario.trim.airspeed_mps),
+        tr = cached_trim(TrimTarget(scenario.trim.altitude_m, scenario.trim.airspeed_mps,
+                                    turn_rate_deg_s=scenario.trim.turn_rate_deg_s),
                          config, params)
     except TrimError as e:
         raise ScenarioError(f"{scenario.name}: cannot trim at {scenario.trim}: {e}") from None
@@ -322,7 +323,7 @@ def plant_environment(scenario: Scenario, params: np.ndarray) -> Any:
         from sitl.jsbsim.environment import jsbsim_environment
 
         return jsbsim_environment(scenario.trim.altitude_m, scenario.trim.airspeed_mps, params,
-                                  scenario.environment())
+                                  scenario.environment(), scenario.trim.turn_rate_deg_s)
     if not scenario.disturbed:
         return None
     from sitl.environment import PlantEnvironment

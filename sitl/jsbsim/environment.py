@@ -234,18 +234,23 @@ def aircraft_error(u: Uncertainty) -> AircraftError:
 
 
 def jsbsim_environment(altitude_m: float, airspeed_mps: float, params: np.ndarray,
-                       environment: Environment | None = None) -> Any:
-    """The JSBSim plant trimmed wings level at ``altitude_m``, ``airspeed_mps``, in
-    ``environment`` (None: still air, ideal sensors, no model error)."""
-    return JsbsimEnvironment(TrimTarget(altitude_m, airspeed_mps), params,
+                       environment: Environment | None = None,
+                       turn_rate_deg_s: float = 0.0) -> Any:
+    """The JSBSim plant trimmed in level flight at ``altitude_m``, ``airspeed_mps`` (wings
+    level, or in a coordinated turn at ``turn_rate_deg_s``), in ``environment`` (None: still
+    air, ideal sensors, no model error)."""
+    return JsbsimEnvironment(TrimTarget(altitude_m, airspeed_mps,
+                                        turn_rate_deg_s=turn_rate_deg_s), params,
                              environment=environment)
 
 
 def jsbsim_trim(altitude_m: float, airspeed_mps: float,
-                environment: Environment | None = None) -> tuple[np.ndarray, TrimResult]:
+                environment: Environment | None = None, turn_rate_deg_s: float = 0.0
+                ) -> tuple[np.ndarray, TrimResult]:
     """Our plant's default parameters (the kinematic outputs' arithmetic) and JSBSim's trim
     at the condition, of the aircraft with ``environment``'s model error (the same one
     :func:`jsbsim_environment` then starts from: the trim is deterministic). Raises
     ``JsbsimError`` (a ValueError) when it cannot be trimmed."""
     params = pl.build_params()
-    return params, jsbsim_environment(altitude_m, airspeed_mps, params, environment).trim
+    return params, jsbsim_environment(altitude_m, airspeed_mps, params, environment,
+                                      turn_rate_deg_s).trim
