@@ -140,17 +140,8 @@ def lerp2(blob, base, t, i, f, j, g):
 def lerp3(blob, base, t, i, f, j, g, k, h):
     n1 = _axis_len(blob, base, _meta(blob, base, t, 3))
     n2 = _axis_len(blob, base, _meta(blob, base, t, 4))
-    a = base + _meta(blob, base, t, 1) + (i * n1 + j) * n2 + k
-    b = a + n2  # j + 1
-    c = a + n1 * n2  # i + 1
-    d = c + n2  # i + 1, j + 1
-    v00 = blob[a] + h * (blob[a + 1] - blob[a])
-    v01 = blob[b] + h * (blob[b + 1] - blob[b])
-    v10 = blob[c] + h * (blob[c + 1] - blob[c])
-    v11 = blob[d] + h * (blob[d + 1] - blob[d])
-    v0 = v00 + g * (v01 - v00)
-    v1 = v10 + g * (v11 - v10)
-    return v0 + f * (v1 - v0)
+    return lerp3_at(blob, base + _meta(blob, base, t, 1) + (i * n1 + j) * n2 + k, n1, n2,
+                    f, g, h)
 
 
 @nb.njit(cache=True, inline="always")

@@ -43,6 +43,8 @@ from sitl.actuators import LEF_LAG_POLE_RPS, ActuatorLimits
 from sitl.jsbsim.model_error import (
     GUST_RATE_PROPERTY,
     AircraftError,
+    _el,
+    _sub,
     apply_aero_error,
     apply_mass_error,
     route_gust_rates,
@@ -65,19 +67,6 @@ def jsbsim_root() -> Path:
     import jsbsim
 
     return Path(jsbsim.get_default_root_dir())
-
-
-def _el(tag: str, text: str | None = None, **attrib: str) -> ET.Element:
-    e = ET.Element(tag, attrib)
-    if text is not None:
-        e.text = text
-    return e
-
-
-def _sub(parent: ET.Element, tag: str, text: str | None = None, **attrib: str) -> ET.Element:
-    e = _el(tag, text, **attrib)
-    parent.append(e)
-    return e
 
 
 def _clip(parent: ET.Element, lo: float, hi: float) -> None:
