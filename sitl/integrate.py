@@ -40,40 +40,27 @@ def make_rk4(f: Any) -> tuple[Any, Any]:
     return step, steps
 
 
-def make_rk4_into(f_into: Any) -> Any:
+def make_rk4_into(f_into: Any, in_place: Any = None) -> Any:
     """Compiled ``steps(t, x, u, dt, n, params)`` for an in-place ``f_into(t, x, u, params,
     out)``: the same RK4 as ``make_rk4`` but with five work vectors allocated once per call
-    instead of ~ten temporaries per step (allocation dominates a 2 us plant step)."""
+    instead of ~ten temporaries per step (allocation dominates a 2 us plant step). It is
+    :func:`make_rk4_in_place`'s steps (``in_place``, if the caller has them already) on a
+    copy of ``x``: one RK4 body for both."""
+    if in_place is None:
+        in_place = make_rk4_in_place(f_into)
 
     @nb.njit(cache=True)
     def steps(t, x, u, dt, n, params):
-        m = x.size
         y = x.copy()
-        k1, k2, k3, k4, tmp = (np.empty(m), np.empty(m), np.empty(m), np.empty(m),
-                               np.empty(m))
-        h = 0.5 * dt
-        for i in range(n):
-            ti = t + i * dt
-            f_into(ti, y, u, params, k1)
-            for j in range(m):
-                tmp[j] = y[j] + h * k1[j]
-            f_into(ti + h, tmp, u, params, k2)
-            for j in range(m):
-                tmp[j] = y[j] + h * k2[j]
-            f_into(ti + h, tmp, u, params, k3)
-            for j in range(m):
-                tmp[j] = y[j] + dt * k3[j]
-            f_into(ti + dt, tmp, u, params, k4)
-            for j in range(m):
-                y[j] = y[j] + (dt / 6.0) * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+        in_place(t, y, u, dt, n, params, np.empty((5, x.size)))
         return y
 
     return steps
 
 
 def make_rk4_in_place(f_into: Any, k1_given: bool = False) -> Any:
-    """Compiled ``steps(t, x, u, dt, n, params, work)``: ``make_rk4_into``'s steps advancing
-    ``x`` itself, with the caller's work vectors ``work`` (5 rows of ``x.size``), so a
+    """Compiled ``steps(t, x, u, dt, n, params, work)``: RK4 (``make_rk4``'s arithmetic)
+    advancing ``x`` itself, with the caller's work vectors ``work`` (5 rows of ``x.size``), so a
     loop that integrates every period allocates nothing. The arithmetic is the same, operation
     for operation: the same state comes out bit for bit. With ``k1_given`` the caller has put
     ``f(t, x, u)`` in ``work[0]`` (a derivative it had computed anyway) and the first step

@@ -326,8 +326,8 @@ def check_inputs(x: np.ndarray, u: np.ndarray) -> None:
         raise ValueError("attitude quaternion is degenerate (|q| < 0.5)")
 
 
-plant_rk4_steps = make_rk4_into(plant_xdot_into)
 plant_rk4_steps_in_place = make_rk4_in_place(plant_xdot_into)
+plant_rk4_steps = make_rk4_into(plant_xdot_into, plant_rk4_steps_in_place)
 plant_rk4_steps_in_place_k1 = make_rk4_in_place(plant_xdot_into, k1_given=True)
 
 

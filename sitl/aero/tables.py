@@ -122,18 +122,13 @@ def locate(blob, base, axis, x, mode):
 
 @nb.njit(cache=True, inline="always")
 def lerp1(blob, base, t, i, f):
-    o = base + _meta(blob, base, t, 1) + i
-    return blob[o] + f * (blob[o + 1] - blob[o])
+    return lerp1_at(blob, base + _meta(blob, base, t, 1) + i, f)
 
 
 @nb.njit(cache=True, inline="always")
 def lerp2(blob, base, t, i, f, j, g):
     n1 = _axis_len(blob, base, _meta(blob, base, t, 3))
-    a = base + _meta(blob, base, t, 1) + i * n1 + j
-    b = a + n1
-    v0 = blob[a] + g * (blob[a + 1] - blob[a])
-    v1 = blob[b] + g * (blob[b + 1] - blob[b])
-    return v0 + f * (v1 - v0)
+    return lerp2_at(blob, base + _meta(blob, base, t, 1) + i * n1 + j, n1, f, g)
 
 
 @nb.njit(cache=True, inline="always")
