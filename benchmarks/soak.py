@@ -353,18 +353,15 @@ def _wait_heard(p: subprocess.Popen[str], index: int, timeout_s: float) -> None:
 
 
 def _start(cfg: SoakConfig, run: _Run) -> dict[str, tuple[str, int]]:
-    """Start the four processes; the addresses garbage goes to. The control kernels are
-    compiled into numba's cache first (a process of its own), so a cold cache cannot stall
-    the autopilot's first frames while the garbage fills its sockets.
+    """Start the four processes; the addresses garbage goes to. The autopilot compiles its
+    control kernels before it opens its sockets (``autopilot.app.serve``), so a cold cache
+    cannot stall its first frames while the garbage fills them.
 
     The plant comes last, once both stations have heard the autopilot: the flight starts
     when the plant is up (``--speed max``, ~10-15x real time), so a station still finding
     the autopilot would miss a wall-clock-dependent stretch of simulated flight. Its port is
     reserved by a socket of ours until just before it starts (the autopilot's heartbeats to
     it land there meanwhile)."""
-    subprocess.run([sys.executable, "-c", "from autopilot.control.params import ControlParams; "
-                    "from autopilot.core import AutopilotCore; "
-                    "AutopilotCore(ControlParams()).warm_up()"], check=True, cwd=ROOT)
     gcs0, port0 = _station(f"udpin:{HOST}:0", 0, cfg)
     run.procs["gcs0"] = gcs0
     run.ports["gcs0"] = port0
