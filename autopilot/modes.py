@@ -10,7 +10,8 @@ The airspeed target is held by the autothrottle in every mode.
 
 On entry a mode takes its references from the present state: alpha/roll/load factor/heading
 targets are the current values, the altitude target is where the present climb rate stops
-(beta goes to 0 through its prefilter), and the prefilters restart at the current state with
+(beta goes to 0 through its prefilter, except when ATTITUDE takes over a turn: see
+:func:`entry_sideslip`), and the prefilters restart at the current state with
 the last reference acceleration handed over (``autopilot.control.law.enter_mode``), so the
 surface commands continue from where they are.
 """
@@ -53,6 +54,10 @@ MODEL_BETA_MAX_RAD = 30.0 * math.pi / 180.0
 """|beta| edge of the Morelli fit box [rad]."""
 THETA_MAX_RAD = 80.0 * math.pi / 180.0
 """Assumption 3 (|theta| < pi/2) with margin: no mode engages beyond it [rad]."""
+TURN_HOLD_RATE_MIN_RAD_S = 0.5 * math.pi / 180.0
+"""Heading rate [rad/s] from which ATTITUDE's entry holds the present sideslip instead of
+driving it to 0 (:func:`entry_sideslip`): a sixth of a standard-rate (3 deg/s) turn; a
+wings-level state (the paper's trims: heading rate 0) keeps the 0 target."""
 
 
 class LateralMode(IntEnum):
@@ -158,6 +163,34 @@ def stopping_altitude(altitude_m: float, climb_rate_mps: float, params: ControlP
     return altitude_m + math.copysign(d, climb_rate_mps)
 
 
+def heading_rate_rad_s(nav: NavState) -> float:
+    """Heading rate psi_dot [rad/s] of the state ``nav``: the Euler kinematic equation
+    psi_dot = (q sin(phi) + r cos(phi)) / cos(theta) (S&L eq. 1.4-4; |theta| < 90 deg,
+    which every mode's guard keeps)."""
+    return ((nav.q_rps * math.sin(nav.phi_rad) + nav.r_rps * math.cos(nav.phi_rad))
+            / math.cos(nav.theta_rad))
+
+
+def entry_sideslip(mode: CustomMode, nav: NavState, params: ControlParams) -> float:
+    """The sideslip target [rad] a mode takes on entry: 0 (the paper's coordination, and
+    PILOT's and AUTOPILOT's only sideslip), except ATTITUDE entered in a turn (heading rate
+    at least :data:`TURN_HOLD_RATE_MIN_RAD_S`), which holds the present sideslip (limited
+    to +-``beta_max_rad``) as it holds the present alpha and roll.
+
+    Why: a turn is coordinated when the lateral specific force is zero (S&L Sect. 3.6, the
+    coordinated-turn constraint eq. 3.6-5: gravity and the centripetal acceleration in the
+    plane of symmetry; ``sitl.trim`` solves the roll angle and sideslip for it), not when
+    beta is zero. The hi-fi tables' side force is not zero at beta = 0 (C_Y, and the rudder
+    the yaw rate needs), so a 3 deg/s turn at 4500 m, 175 m/s trims at beta -0.34 deg; a
+    hold that drove it to 0 with alpha and roll held left a lateral specific force and
+    turned at 2.85 deg/s for the first 2 s, 2.96 after (tests/test_turn_hold.py). Level
+    flight keeps the 0 target (its trim sideslip, e.g. -0.04 deg at 900 m / 250 m/s, is
+    the paper runs' start: their records stay as they were)."""
+    if mode != CustomMode.ATTITUDE or abs(heading_rate_rad_s(nav)) < TURN_HOLD_RATE_MIN_RAD_S:
+        return 0.0
+    return min(max(nav.beta_rad, -params.beta_max_rad), params.beta_max_rad)
+
+
 def entry_targets(mode: CustomMode, nav: NavState, previous: Targets,
                   params: ControlParams) -> Targets:
     """Targets of ``mode`` taken from the present state (the airspeed target is kept).
@@ -165,7 +198,7 @@ def entry_targets(mode: CustomMode, nav: NavState, previous: Targets,
     AUTOPILOT holds the altitude where the present climb rate can be stopped without
     reversing (level flight: the present altitude) and the present heading. MISSION starts
     the same way but in roll hold at the present (limited) bank: the guidance replaces these
-    targets from the next frame on."""
+    targets from the next frame on. The sideslip target: :func:`entry_sideslip`."""
     alpha = min(max(nav.alpha_rad, params.alpha_min_rad), params.alpha_max_rad)
     roll_lim = params.bank_max_rad if mode == CustomMode.AUTOPILOT else \
         params.mission_bank_max_rad if mode == CustomMode.MISSION else params.roll_max_rad
@@ -174,7 +207,8 @@ def entry_targets(mode: CustomMode, nav: NavState, previous: Targets,
     alt = stopping_altitude(nav.altitude_m, nav.climb_rate_mps, params)
     alt = min(max(alt, params.altitude_min_m), params.altitude_max_m)
     return replace(
-        previous, mode=mode, alpha_rad=alpha, beta_rad=0.0, roll_rad=roll, nz_g=nz,
+        previous, mode=mode, alpha_rad=alpha, beta_rad=entry_sideslip(mode, nav, params),
+        roll_rad=roll, nz_g=nz,
         altitude_m=alt, climb_rate_mps=params.climb_rate_default_mps,
         heading_rad=nav.psi_rad,
         lateral=LateralMode.ROLL_HOLD if mode == CustomMode.MISSION else LateralMode.HEADING_HOLD)
