@@ -83,8 +83,6 @@ def _cmd_serve(args: argparse.Namespace) -> int:
                          log_csv=args.log_csv, log_binary=args.log_format == "f64")
     env = _environment(args)
     if args.plant == "jsbsim":
-        if args.sim_params:
-            raise ValueError("--sim-params: the JSBSim plant has no live SIM_* parameters")
         return _serve_jsbsim(args, config, server_config, env)
     plant = env.uncertainty.plant_config(_config(args)) if env is not None else _config(args)
     params = build_params(plant)
@@ -124,11 +122,9 @@ def _serve_jsbsim(args: argparse.Namespace, config: Any, server_config: Any, env
     if args.aero != "hifi" or args.xcg != 0.35:
         raise ValueError("--plant jsbsim flies JSBSim's own aerodynamics, mass and CG: --aero "
                          "and --xcg do not apply (the environment's uncertainty: moves them)")
-    if args.gamma_deg != 0.0:
-        raise ValueError("--plant jsbsim trims level flight only (wings level or turning)")
     params = build_params()
     running = jsbsim_environment(args.altitude_m, args.airspeed_mps, params, env,
-                                 args.turn_rate_deg_s)
+                                 args.turn_rate_deg_s, args.gamma_deg)
     tr = running.trim
     x0, u0 = running.initial_state(tr.state), np.asarray(tr.controls, dtype=float).copy()
     if not args.quiet:

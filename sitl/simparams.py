@@ -5,7 +5,8 @@ the parameter protocol (MAVLink "Parameter Protocol": PARAM_REQUEST_LIST, PARAM_
 PARAM_SET -> PARAM_VALUE, every value MAV_PARAM_TYPE_REAL32) addressed to the plant's own
 component (``autopilot.protocol.PLANT_SYSID`` / ``PLANT_COMPID``); the autopilot routes them
 (``autopilot.mavlink.gcs.routing``). Enabled by ``ServerConfig.live_params``
-(``f16-sitl serve --sim-params``); off, the plant ignores them as before.
+(``f16-sitl serve --sim-params``, either plant: JSBSim's flies the same sky,
+``sitl.jsbsim.environment``); off, the plant ignores them as before.
 
 ==============  =========  =============================================================
 SIM_WIND_SPD    m/s        steady horizontal wind speed, 0 .. 100 (ArduPilot's name)

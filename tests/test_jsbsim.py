@@ -221,6 +221,6 @@ def test_serve_refuses_what_the_jsbsim_plant_does_not_carry(capsys) -> None:
     from sitl.cli import main as sitl_main
 
     base = ["serve", "--plant", "jsbsim", "--altitude-m", "4500", "--airspeed-mps", "175"]
-    for extra in (["--xcg", "0.3"], ["--aero", "lofi"], ["--gamma-deg", "3"]):
+    for extra in (["--xcg", "0.3"], ["--aero", "lofi"]):
         assert sitl_main(base + extra) == 2, extra
         assert "--plant jsbsim" in capsys.readouterr().err

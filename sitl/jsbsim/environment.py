@@ -23,7 +23,9 @@ step's air (``JsbsimPlant.start_in_air``). Faults set the derived FCS's inputs (
 0 for a frozen surface, the command for a stuck-at position, rate limit, lag,
 effectiveness); the model error is written into the derived aircraft before it is loaded
 and trimmed. Everything random comes from the run's seed, so a run is bit-reproducible and
-the lockstep server flies it bit for bit as the offline loop.
+the lockstep server flies it bit for bit as the offline loop. The live ``SIM_*`` parameters
+(``sitl.simparams``, ``f16-sitl serve --plant jsbsim --sim-params``) change that sky at a
+control-period boundary through :meth:`JsbsimEnvironment.set_air`, as on our plant.
 """
 
 from __future__ import annotations
@@ -65,6 +67,8 @@ from sitl.sensors import (
     V_THRUST,
     frame_values,
 )
+from sitl.sky.sky import TurbulenceConfig
+from sitl.sky.wind import SteadyWind
 from sitl.trim import TrimResult, TrimTarget
 from sitl.units import DEG_TO_RAD, FT_TO_M
 
@@ -124,7 +128,8 @@ class JsbsimEnvironment:
         self.air = PlantEnvironment(env, params, config.dt_s, control_period_s, span_m)
         """The sky, the sensor channel and the fault schedule: ``sitl.environment``'s own
         code, shared with our plant; JSBSim flies the air it draws."""
-        self._stepwise = self.air.sky is not None or bool(env.disturbances.actuator_faults)
+        self._faulted = bool(env.disturbances.actuator_faults)
+        self._stepwise = self.air.sky is not None or self._faulted
         """Step by step (the air and faults change per step), else a period at a time."""
         self._x = np.array(self.trim.state, dtype=float)
         self._extras = self.plant.extras()
@@ -133,6 +138,23 @@ class JsbsimEnvironment:
     @property
     def active(self) -> bool:
         return True
+
+    @property
+    def sky(self) -> Any:
+        """The sky drawn per step (``sitl.sky.Sky``), None in still air: the live ``SIM_*``
+        parameters (``sitl.simparams``) start from its wind and turbulence."""
+        return self.air.sky
+
+    def set_air(self, wind: SteadyWind, turbulence: TurbulenceConfig | None) -> None:
+        """A live change (``sitl.simparams``, ``PlantServer``'s ``live_params``): from the
+        next step on JSBSim flies the steady wind ``wind`` and the turbulence ``turbulence``,
+        drawn by our plant's own code (``PlantEnvironment.set_air``: the same names,
+        ranges, seed and order as on our plant). Still air again: JSBSim's wind and the
+        angular gusts are set to zero (a period is then flown in one call again)."""
+        self.air.set_air(wind, turbulence)
+        self._stepwise = self.air.sky is not None or self._faulted
+        if self.air.sky is None:
+            self.plant.set_air(np.zeros(3), np.zeros(3))
 
     @property
     def wind_ned_mps(self) -> np.ndarray:
@@ -235,13 +257,12 @@ def aircraft_error(u: Uncertainty) -> AircraftError:
 
 def jsbsim_environment(altitude_m: float, airspeed_mps: float, params: np.ndarray,
                        environment: Environment | None = None,
-                       turn_rate_deg_s: float = 0.0) -> Any:
-    """The JSBSim plant trimmed in level flight at ``altitude_m``, ``airspeed_mps`` (wings
-    level, or in a coordinated turn at ``turn_rate_deg_s``), in ``environment`` (None: still
-    air, ideal sensors, no model error)."""
-    return JsbsimEnvironment(TrimTarget(altitude_m, airspeed_mps,
-                                        turn_rate_deg_s=turn_rate_deg_s), params,
-                             environment=environment)
+                       turn_rate_deg_s: float = 0.0, flight_path_deg: float = 0.0) -> Any:
+    """The JSBSim plant trimmed at ``altitude_m``, ``airspeed_mps`` (wings level, or in a
+    coordinated turn at ``turn_rate_deg_s``; level, or climbing at ``flight_path_deg``), in
+    ``environment`` (None: still air, ideal sensors, no model error)."""
+    return JsbsimEnvironment(TrimTarget(altitude_m, airspeed_mps, flight_path_deg,
+                                        turn_rate_deg_s), params, environment=environment)
 
 
 def jsbsim_trim(altitude_m: float, airspeed_mps: float,
