@@ -21,7 +21,8 @@ command            ATTITUDE   PILOT                    AUTOPILOT                
 ================== ========== ======================== =============================== ========
 SetAttitudeTarget  all fields roll only (alpha/beta    roll only (switches to roll hold, --
                               None)                    limited to the bank limit)
-SetLoadFactor      --         n_z (+ roll)             --                              --
+SetLoadFactor      --         n_z (+ roll; roll rate   --                              --
+                              with PILOT_ROLL_MODE 1)
 SetAltitude        --         --                       altitude (+ climb rate)         --
 SetHeading         --         --                       heading (switches to heading    --
                                                        hold)
@@ -102,14 +103,23 @@ class SetAttitudeTarget:
     """Roll-angle target [deg]."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class SetLoadFactor:
-    """PILOT mode: load factor and optionally roll angle."""
+    """PILOT mode: load factor and optionally roll angle (PILOT_ROLL_MODE 0) or roll rate
+    (PILOT_ROLL_MODE 1)."""
 
     nz_g: float
     """Load-factor target [g]."""
     roll_deg: float | None = None
     """Roll-angle target [deg]; ``None`` keeps the present one."""
+    roll_rate_dps: float | None = None
+    """Roll rate about the velocity vector [deg/s] (0: hold the wings where they are);
+    ``None`` keeps the present one."""
+
+    def __repr__(self) -> str:
+        # the rate only when given: records of the roll-angle commands read as they did
+        rate = "" if self.roll_rate_dps is None else f", roll_rate_dps={self.roll_rate_dps!r}"
+        return f"SetLoadFactor(nz_g={self.nz_g!r}, roll_deg={self.roll_deg!r}{rate})"
 
 
 @dataclass(frozen=True)
@@ -257,6 +267,9 @@ def _dispatch(core: AutopilotCore, command: object) -> CommandResult:
             return _later("MISSION mode: the guidance sets the roll reference")
         if mode != CustomMode.ATTITUDE and (alpha is not None or beta is not None):
             return _later(f"alpha/beta targets need ATTITUDE mode (now {mode.name})")
+        if mode == CustomMode.PILOT and p.pilot_roll_mode == 1:
+            return _deny("roll_deg: PILOT_ROLL_MODE 1 takes the lateral input as a roll rate "
+                         "(roll_rate_dps)")
         t = core.targets
         t = replace(t, alpha_rad=t.alpha_rad if alpha is None else alpha * DEG_TO_RAD,
                     beta_rad=t.beta_rad if beta is None else beta * DEG_TO_RAD,
@@ -268,18 +281,28 @@ def _dispatch(core: AutopilotCore, command: object) -> CommandResult:
     if isinstance(command, SetLoadFactor):
         nz = _number("nz_g", command.nz_g)
         roll = _number("roll_deg", command.roll_deg, optional=True)
+        rate = _number("roll_rate_dps", command.roll_rate_dps, optional=True)
         assert nz is not None
         _within("nz_g", nz, p.nz_min_g, p.nz_max_g, "g")
         if roll is not None:
             _within("roll_deg", roll, -p.roll_max_rad / DEG_TO_RAD,
                     p.roll_max_rad / DEG_TO_RAD, "deg")
+        if rate is not None:
+            _within("roll_rate_dps", rate, -p.pilot_roll_rate_max_rad_s / DEG_TO_RAD,
+                    p.pilot_roll_rate_max_rad_s / DEG_TO_RAD, "deg/s")
+        if roll is not None and p.pilot_roll_mode == 1:
+            return _deny("roll_deg: PILOT_ROLL_MODE 1 takes the lateral input as a roll rate "
+                         "(roll_rate_dps)")
+        if rate is not None and p.pilot_roll_mode != 1:
+            return _deny("roll_rate_dps: needs PILOT_ROLL_MODE 1 (0 takes a roll angle)")
         if not core.is_reset:
             return _later("no navigation state received yet")
         if mode != CustomMode.PILOT:
             return _later(f"load-factor targets need PILOT mode (now {mode.name})")
         t = core.targets
-        core.set_targets(replace(t, nz_g=nz,
-                                  roll_rad=t.roll_rad if roll is None else roll * DEG_TO_RAD))
+        core.set_targets(replace(
+            t, nz_g=nz, roll_rad=t.roll_rad if roll is None else roll * DEG_TO_RAD,
+            roll_rate_rad_s=t.roll_rate_rad_s if rate is None else rate * DEG_TO_RAD))
         return _ok()
     if isinstance(command, SetAltitude):
         alt = _number("altitude_m", command.altitude_m)
@@ -407,6 +430,10 @@ def _set_param(core: AutopilotCore, command: SetParam) -> CommandResult:
         new = replace(core.params, **{spec.field: value}).validate()
     except ValueError as e:
         return _deny(f"{key}: {e}")
+    if (spec.field == "pilot_roll_mode" and value != core.params.pilot_roll_mode
+            and core.mode == CustomMode.PILOT):
+        return _later(f"{key}: change it outside PILOT (the lateral input would change "
+                      f"meaning in flight)")
     if spec.field == "ctrl_law" and value != core.params.ctrl_law:
         why = _law_switch_blocker(core)
         if why is not None:

@@ -74,6 +74,9 @@ class Targets:
     """ATTITUDE: sideslip target [rad] (0 in the other modes)."""
     roll_rad: float = 0.0
     """ATTITUDE, PILOT, AUTOPILOT roll hold: roll-angle target [rad]."""
+    roll_rate_rad_s: float = 0.0
+    """PILOT with PILOT_ROLL_MODE 1: roll rate about the velocity vector [rad/s] (0: the
+    wings held)."""
     nz_g: float = 1.0
     """PILOT: load-factor target [g]."""
     altitude_m: float = 0.0
@@ -94,6 +97,7 @@ class Targets:
         a[law.T_ALPHA] = self.alpha_rad
         a[law.T_BETA] = self.beta_rad
         a[law.T_PHI] = self.roll_rad
+        a[law.T_P_RATE] = self.roll_rate_rad_s
         a[law.T_NZ] = self.nz_g
         a[law.T_ALT] = self.altitude_m
         a[law.T_CLIMB] = self.climb_rate_mps
@@ -174,7 +178,8 @@ def entry_targets(mode: CustomMode, nav: NavState, previous: Targets,
     alt = stopping_altitude(nav.altitude_m, nav.climb_rate_mps, params)
     alt = min(max(alt, params.altitude_min_m), params.altitude_max_m)
     return replace(
-        previous, mode=mode, alpha_rad=alpha, beta_rad=0.0, roll_rad=roll, nz_g=nz,
+        previous, mode=mode, alpha_rad=alpha, beta_rad=0.0, roll_rad=roll,
+        roll_rate_rad_s=0.0, nz_g=nz,
         altitude_m=alt, climb_rate_mps=params.climb_rate_default_mps,
         heading_rad=nav.psi_rad,
         lateral=LateralMode.ROLL_HOLD if mode == CustomMode.MISSION else LateralMode.HEADING_HOLD)

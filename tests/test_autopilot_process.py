@@ -502,3 +502,35 @@ def test_the_autopilot_compiles_its_control_kernels_before_it_listens():
 
     assert asyncio.run(run()) == 0
     assert events == ["warm_up", "listening"]
+
+
+def test_manual_control_y_is_a_roll_rate_with_pilot_roll_mode_1(pair_factory):
+    """PILOT_ROLL_MODE 1 over the real UDP path: MANUAL_CONTROL y = 500 is half of
+    PILOT_ROLL_RATE (180 deg/s), a 90 deg/s roll; y = 0 then holds the wings. Windows and
+    bounds on the frames' simulation time (ATTITUDE time_boot_ms), never the wall clock."""
+    pr = pair_factory("5")
+    st = pr.station
+    st.wait("ATTITUDE")
+    st.send(mav.MAVLink_param_set_message(1, 1, b"PILOT_ROLL_MODE", 1.0,
+                                          mav.MAV_PARAM_TYPE_REAL32))
+    st.wait("PARAM_VALUE", lambda m: m.param_id == "PILOT_ROLL_MODE" and m.param_value == 1.0)
+    assert st.command(mav.MAV_CMD_DO_SET_MODE, 1, 2) == mav.MAV_RESULT_ACCEPTED
+
+    def fly(y: int, sim_s: float) -> tuple[list[Any], int]:
+        seen: list[Any] = []
+        deadline = time.monotonic() + 60.0  # a liveness bound only
+        while time.monotonic() < deadline:
+            st.send(mav.MAVLink_manual_control_message(1, 0, y, 32767, 0, 0))
+            seen += [m for m in st.messages(0.01) if m.get_type() == "ATTITUDE"]
+            if seen and seen[-1].time_boot_ms - seen[0].time_boot_ms >= 1000 * sim_s:
+                return seen, seen[0].time_boot_ms
+        raise AssertionError(f"no {sim_s} s of ATTITUDE frames")
+
+    rolling, t0 = fly(500, 4.0)  # one full roll
+    steady = [math.degrees(m.rollspeed) for m in rolling if m.time_boot_ms - t0 >= 1500]
+    assert steady and all(81.0 <= p <= 99.0 for p in steady), steady
+    held, t1 = fly(0, 4.0)
+    late = [m for m in held if m.time_boot_ms - t1 >= 2000]
+    roll = [math.degrees(m.roll) for m in late]
+    assert max(roll) - min(roll) < 1.0, roll
+    assert all(abs(math.degrees(m.rollspeed)) < 1.0 for m in late)

@@ -4,7 +4,8 @@ scenarios ``scenarios/envelope-*.yaml`` with the default gains, asserted on simu
 
 - the max-performance turn (PILOT 9 g, roll 80 deg at 4500 m / 175 m/s for 7 s, then 1 g
   wings level): alpha <= 26 deg, |beta| <= 2 deg, surfaces on a position limit <= 0.5 s in
-  total, within 0.2 g of 1 g from 7 s after the roll-out;
+  total, within 0.2 g of 1 g from 7 s after the roll-out (and, no pitch ringing, from
+  3.5 s after it);
 - the loop (PILOT 6 g from t = 2 s at 4500 m / 300 m/s, lateral input centred, AUTOPILOT at
   t = 28 s, where the loop ends): |beta| <= 2 deg, surfaces on a limit <= 0.5 s, airspeed
   >= 80 m/s, level and upright at 60 s (|roll| <= 5 deg, |climb rate| <= 5 m/s). The
@@ -84,6 +85,16 @@ def test_max_performance_turn(aero: str) -> None:
     rollout_s = 8.0  # the scenario's 1 g wings-level entry
     after = t >= rollout_s + 7.0
     assert float(np.max(np.abs(c["nz_g"][after] - 1.0))) <= 0.2
+    # no pitch ringing after the roll-out (the n_z inversion takes the steady manoeuvre's
+    # pitch rate and elevator at this dynamic pressure, ~5 kPa): within 0.2 g of 1 g from
+    # 3.5 s after it (measured 2.96 s hi-fi, 2.67 s lo-fi; with the measured ones, the
+    # paper's inversion: 6.05 s, 3.96 s), and alpha's peak-to-peak from 2 s to 7 s after it
+    # (the pitch-down from 25 deg is over) within 4.5 deg (measured 4.08 / 3.03 deg; before
+    # 8.80 / 4.89 deg: alpha 2.9-11.7 deg hi-fi)
+    settled = t >= rollout_s + 3.5
+    assert float(np.max(np.abs(c["nz_g"][settled] - 1.0))) <= 0.2
+    ringing = (t >= rollout_s + 2.0) & (t <= rollout_s + 7.0)
+    assert float(np.ptp(c["alpha_deg"][ringing])) <= 4.5
     # the bank was flown as a bank of the velocity vector: 80 deg, held, no wobble
     banked = (t >= 4.0) & (t <= rollout_s)
     mu = np.degrees([velocity_bank(a, b, gravity_direction(ph, th))[0] for a, b, ph, th in zip(
@@ -240,3 +251,42 @@ def test_pilot_pull_at_heavy_weight_stops_at_the_lower_limit(
     assert float(np.max(c["nz_ref_g"])) == pytest.approx(7.33, abs=1e-6)
     assert 7.0 <= float(np.max(c["nz_g"])) <= 7.33 + 0.3
     assert _time_on_limits_s(r) == 0.0
+
+
+def test_inversion_inputs_are_the_papers_above_the_dynamic_pressure_gate() -> None:
+    """At and above ``inversion_steady_qbar_pa`` the n_z inversion takes the low-passed
+    measurements bit for bit (the paper's runs: 10.9 kPa and more, so their bytes are
+    unchanged); below 3/4 of it the steady manoeuvre's: the flight-path pitch rate
+    g (n_z - cos gamma) / V and the elevator that trims the on-board C_m (plus the moment
+    bias) at the inversion's alpha."""
+    from autopilot.control import law
+    from autopilot.control.envelope import inversion_inputs
+    from autopilot.onboard_model import (
+        AC_B,
+        AC_CBAR,
+        AC_G,
+        AC_XCG,
+        AC_XCG_REF,
+        atmosphere,
+        load_morelli,
+        morelli_core,
+    )
+
+    p = ControlParams().to_array()
+    ac = AircraftConstants().to_array()
+    c = load_morelli()
+    mem = np.zeros(law.M_N)
+    mem[law.M_QLP], mem[law.M_DELP], mem[law.M_ALPHA_INV] = 0.05, 0.1, math.radians(6.0)
+    nav = np.zeros(law.N_N)
+    theta, alpha = math.radians(10.0), math.radians(6.0)
+    nav[law.N_ALPHA], nav[law.N_THETA] = alpha, theta
+    rho = atmosphere(4500.0)[0]
+    v_gate = math.sqrt(2.0 * 9000.0 / rho)
+    nav[law.N_V] = v_gate
+    assert inversion_inputs(p, c, ac, mem, nav, 1.0, rho) == (0.05, 0.1)  # exactly
+    nav[law.N_V] = 112.0  # the turn's roll-out: ~4.9 kPa
+    q, de = inversion_inputs(p, c, ac, mem, nav, 1.0, rho)
+    assert q == pytest.approx(ac[AC_G] * (1.0 - math.cos(theta - alpha)) / 112.0, rel=1e-9)
+    cm = morelli_core(c, math.radians(6.0), 0.0, 0.0, q, 0.0, de, 0.0, 0.0, 112.0,
+                      ac[AC_XCG], ac[AC_B], ac[AC_CBAR], ac[AC_XCG_REF])[4]
+    assert abs(cm) < 1e-9

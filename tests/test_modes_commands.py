@@ -50,7 +50,7 @@ garbage = st.one_of(
 commands = st.one_of(
     st.builds(C.SetMode, garbage),
     st.builds(C.SetAttitudeTarget, garbage, garbage, garbage),
-    st.builds(C.SetLoadFactor, garbage, garbage),
+    st.builds(C.SetLoadFactor, garbage, garbage, garbage),
     st.builds(C.SetAltitude, garbage, garbage),
     st.builds(C.SetAirspeed, garbage),
     st.builds(C.SetHeading, garbage),
@@ -358,3 +358,25 @@ def test_bumpless_mode_switches(trimmed):
     i = k(3.0)
     assert np.max(np.abs(nzs[i:i + 100] - nzs[i - 1])) < 0.05
     assert np.all(np.isfinite(us))
+
+
+def test_roll_rate_stick_commands(trimmed):
+    """PILOT_ROLL_MODE: changed only outside PILOT; in mode 1 the lateral input is a roll
+    rate (a roll angle is refused with the reason), in mode 0 a roll angle (a rate is)."""
+    core = fresh_core(trimmed)
+    assert C.handle(core, C.SetParam("PILOT_ROLL_MODE", 1.0)).accepted
+    assert C.handle(core, C.SetMode(int(CustomMode.PILOT))).accepted
+    assert core.targets.roll_rate_rad_s == 0.0  # entry: the wings held
+    res = C.handle(core, C.SetParam("PILOT_ROLL_MODE", 0.0))
+    assert res.result == R.TEMPORARILY_REJECTED and "outside PILOT" in res.reason
+    assert C.handle(core, C.SetLoadFactor(2.0, None, 90.0)).accepted
+    assert core.targets.roll_rate_rad_s == pytest.approx(math.radians(90.0))
+    assert C.handle(core, C.SetLoadFactor(2.0, None, 181.0)).result == R.DENIED
+    res = C.handle(core, C.SetLoadFactor(2.0, 30.0))
+    assert res.result == R.DENIED and "roll_rate_dps" in res.reason
+    assert C.handle(core, C.SetAttitudeTarget(None, None, 30.0)).result == R.DENIED
+    assert C.handle(core, C.SetMode(int(CustomMode.ATTITUDE))).accepted
+    assert C.handle(core, C.SetParam("PILOT_ROLL_MODE", 0.0)).accepted
+    assert C.handle(core, C.SetMode(int(CustomMode.PILOT))).accepted
+    res = C.handle(core, C.SetLoadFactor(2.0, None, 10.0))
+    assert res.result == R.DENIED and "PILOT_ROLL_MODE 1" in res.reason

@@ -17,12 +17,15 @@ Order inside a step (all at the nav time t_k, then advanced to t_k + dt):
  3. outer longitudinal loop of the mode -> alpha command (ATTITUDE: the target, held
     within the alphas of the n_z limits; PILOT: prefiltered n_z -> C_Z inversion;
     AUTOPILOT: altitude -> flight path -> n_z (limited to the AUTOPILOT band) ->
-    inversion), lateral commands (roll target or heading hold, beta 0 outside ATTITUDE);
+    inversion; below ``inversion_steady_qbar_pa`` the inversion takes the steady
+    manoeuvre's pitch rate and elevator, :func:`autopilot.control.envelope.inversion_inputs`),
+    lateral commands (roll target or heading hold, beta 0 outside ATTITUDE);
     the roll axis: the paper's Euler roll angle, or in PILOT/ATTITUDE at high alpha (of
     the state, the command or PILOT's n_z target) and steep pitch the roll about the
     velocity vector sigma (:func:`autopilot.control.backstepping.backstepping_law_vv`),
     whose command captures the roll target as a bank of the velocity vector and holds the
     wings where that bank is undefined (near gamma = +-90 deg) or out of reach (inverted);
+    with PILOT's roll-rate stick (``pilot_roll_mode`` 1) always sigma, commanded as a rate;
  4. hedge ``H G1 g2 (u_cmd(k-1) - u_measured(k))`` (bounded at 3x each reference's
     acceleration limit) and the alpha/beta/phi (sigma) prefilters; after a mode entry or
     a switch of the roll axis the last fed-forward reference acceleration is handed over
@@ -59,11 +62,13 @@ from autopilot.control.backstepping import (
 )
 from autopilot.control.envelope import (
     VV_SIGMA_LIMIT_RAD,
+    inversion_inputs,
     inversion_tau_s,
     load_factor_limits,
     roll_axis,
-    sigma_command,
     switch_roll_axis,
+    vv_roll_command,
+    vv_roll_limits,
 )
 from autopilot.control.lqr import lqr_law, lqr_schedule
 from autopilot.control.lyapunov import lyapunov_model_rates, lyapunov_values
@@ -124,8 +129,6 @@ from autopilot.control.param_layout import (
     P_PHI_OMEGA,
     P_PREFILTER_SUBSTEPS,
     P_ROLL_MAX_RAD,
-    P_ROLL_VV_ACC_MAX_RAD_S2,
-    P_ROLL_VV_RATE_MAX_RAD_S,
     P_SPEED_BOOST_MIN_MPS,
     P_SPEED_OMEGA,
     P_SPEED_THRUST_SHARE,
@@ -453,8 +456,9 @@ def _longitudinal_command(P, c, ac, mem, nav, tgt, dt, nsub, rho, bias, out):
         out[O_ZH] = z_h
         out[O_GAMMA_D] = gamma_d
     out[O_NZ_REF] = nz_d
-    alpha_cmd = nz_to_alpha(c, ac, nz_d, nav[N_BETA], mem[M_QLP], mem[M_DELP], v, rho,
-                            bias[2], mem[M_ALPHA_INV], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
+    q_inv, de_inv = inversion_inputs(P, c, ac, mem, nav, nz_d, rho)
+    alpha_cmd = nz_to_alpha(c, ac, nz_d, nav[N_BETA], q_inv, de_inv, v, rho, bias[2],
+                            mem[M_ALPHA_INV], P[P_ALPHA_MIN_RAD], P[P_ALPHA_MAX_RAD])
     mem[M_ALPHA_INV] = alpha_cmd
     return alpha_cmd, nz_d
 
@@ -492,7 +496,7 @@ def _hedge(P, mem, u0, g1, g2):
 
 
 @njit(cache=True)
-def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2, vv, switched):
+def _x1_references(P, mem, nav, tgt, dt, nsub, cmd, hedge, f1, g1, x2, vv, switched):
     """Step 4b: the alpha/beta/phi prefilters, each hedged (bounded at HEDGE_MAX_FACTOR times
     its acceleration limit, ``hedge`` clipped in place); after a mode entry (or a switch of
     the roll axis, ``switched``) the last fed-forward reference acceleration is handed over as
@@ -518,8 +522,7 @@ def _x1_references(P, mem, nav, dt, nsub, cmd, hedge, f1, g1, x2, vv, switched):
         rate = P[o + 2]
         acc = P[o + 3]
         if i == 2 and vv:
-            rate = P[P_ROLL_VV_RATE_MAX_RAD_S]
-            acc = P[P_ROLL_VV_ACC_MAX_RAD_S2]
+            rate, acc = vv_roll_limits(P, tgt)
         # pseudo-control hedging, bounded: beyond a few times the reference's own acceleration
         # limit the deficit is saturation, which the hedge cannot usefully absorb
         hmax = HEDGE_MAX_FACTOR * acc
@@ -713,9 +716,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
         mem[M_VV] = 0.0
     gb = gravity_direction(phi, theta)
     if vv:
-        phi_cmd = sigma_command(mem[M_SIGMA], mem[M_SIGMA_CMD], alpha, beta, gb, phi_cmd,
-                                switched, dt)
-        mem[M_SIGMA_CMD] = phi_cmd
+        phi_cmd = vv_roll_command(P, mem, tgt, alpha, beta, gb, phi_cmd, switched, dt)
         x1[2] = mem[M_SIGMA]
     # 4. hedge and the x1 prefilters
     if vv:
@@ -725,7 +726,7 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
     if switched:
         switch_roll_axis(P, mem, nav, vv, f1, g1, x2)
     hedge = _hedge(P, mem, u0, g1, g2)
-    x1d, x1d_dot, x1d_ddot = _x1_references(P, mem, nav, dt, nsub,
+    x1d, x1d_dot, x1d_ddot = _x1_references(P, mem, nav, tgt, dt, nsub,
                                             (alpha_cmd, beta_cmd, phi_cmd), hedge, f1, g1, x2,
                                             vv, switched)
     # 5. integrator gates, then the inner law (backstepping unless CTRL_LAW selects a baseline)

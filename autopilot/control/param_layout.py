@@ -2,7 +2,7 @@
 ``python -m autopilot.control.params > autopilot/control/param_layout.py`` from the
 fields of :class:`autopilot.control.params.ControlParams`; do not edit."""
 
-P_N = 87
+P_N = 91
 P_CONTROL_RATE_HZ = 0
 P_K1 = 1
 P_K2 = 2
@@ -90,3 +90,7 @@ P_NDI_K_FAST = 83
 P_LQR_INTEGRAL_LIMIT_RAD_S = 84
 P_AIRSPEED_FILTER_TAU_S = 85
 P_KI_V = 86
+P_INVERSION_STEADY_QBAR_PA = 87
+P_PILOT_ROLL_MODE = 88
+P_PILOT_ROLL_RATE_MAX_RAD_S = 89
+P_PILOT_ROLL_ACC_MAX_RAD_S2 = 90

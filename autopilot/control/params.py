@@ -265,6 +265,28 @@ class ControlParams:
     ki_v: float = 0.0
     """Integral gain on the airspeed error of the speed law, frozen while the throttle is on
     a limit it would push further (0: off, Eq. 30 as printed) [1/s^2]."""
+    # --- the n_z inversion at low dynamic pressure (issue 13) --------------------------
+    inversion_steady_qbar_pa: float = 9000.0
+    """Below this dynamic pressure [Pa] the n_z -> alpha inversion (Eq. 18) takes the pitch
+    rate and elevator of the steady manoeuvre at the load-factor reference instead of the
+    measured, low-passed ones (blended in linearly down to 3/4 of it, fully below): the
+    measured ones close a loop through the aircraft whose gain grows as 1/qbar, and after a
+    roll-out at ~112 m/s it rang (alpha 2.9-11.7 deg for 5 s). At and above it (the paper's
+    runs: 10.9 kPa and more) the inversion is the paper's; 0: off everywhere."""
+    # --- PILOT's lateral input as a roll-rate stick (issue 13; off by default) ----------
+    pilot_roll_mode: int = 0
+    """PILOT's lateral input: 0 a roll-angle target (the paper's CAS), 1 a roll rate about
+    the velocity vector, as the F-16 FLCS's stick commands roll rate (NASA TP-1538's
+    control-system description), the wings held where they are when it is zero (a bank of
+    the velocity vector, the roll about it held where that bank is undefined: no Euler angle
+    through the vertical); MANUAL_CONTROL y and the scenarios' ``roll_rate_dps`` then give
+    the rate. Changed only outside PILOT."""
+    pilot_roll_rate_max_rad_s: float = 180.0 * DEG_TO_RAD
+    """Roll rate at full lateral stick with ``pilot_roll_mode`` 1, and the roll reference's
+    rate limit there [rad/s]."""
+    pilot_roll_acc_max_rad_s2: float = 360.0 * DEG_TO_RAD
+    """Acceleration limit of the roll reference with ``pilot_roll_mode`` 1 (full rate in
+    0.5 s) [rad/s^2]."""
 
     def validate(self) -> ControlParams:
         """Raise ``ValueError`` naming the first invalid field; return ``self`` if valid."""
@@ -351,6 +373,13 @@ class ControlParams:
             raise ValueError("nz_design_mass_kg: must be > 0")
         if self.inversion_qbar_ref_pa <= 0.0:
             raise ValueError("inversion_qbar_ref_pa: must be > 0")
+        if self.pilot_roll_mode not in (0, 1):
+            raise ValueError("pilot_roll_mode: must be 0 (roll angle) or 1 (roll rate)")
+        if self.pilot_roll_rate_max_rad_s <= 0.0 or self.pilot_roll_acc_max_rad_s2 <= 0.0:
+            raise ValueError("pilot_roll_rate_max_rad_s: the roll-rate stick's limits must "
+                             "be > 0")
+        if self.inversion_steady_qbar_pa < 0.0:
+            raise ValueError("inversion_steady_qbar_pa: must be >= 0 (0: off)")
         if self.speed_boost_min_mps <= 0.0:
             raise ValueError("speed_boost_min_mps: must be > 0")
         if self.airspeed_min_mps < 30.0:
@@ -520,6 +549,12 @@ PARAM_TABLE: Mapping[str, ParamSpec] = MappingProxyType({
     "NDI_K_SLOW": _p("ndi_k_slow", 0.5, 20.0, "1/s"),
     "NDI_K_FAST": _p("ndi_k_fast", 1.0, 60.0, "1/s"),
     "LQR_I_LIM": _p("lqr_integral_limit_rad_s", 1e-3, 5.0, "rad s"),
+    "NZI_STEADY_QBAR": _p("inversion_steady_qbar_pa", 0.0, 100000.0, "Pa"),
+    "PILOT_ROLL_MODE": _p("pilot_roll_mode", 0, 1, "-"),
+    "PILOT_ROLL_RATE": _p("pilot_roll_rate_max_rad_s", 10.0 * DEG_TO_RAD, 360.0 * DEG_TO_RAD,
+                          "rad/s"),
+    "PILOT_ROLL_ACC": _p("pilot_roll_acc_max_rad_s2", 30.0 * DEG_TO_RAD, 1440.0 * DEG_TO_RAD,
+                         "rad/s^2"),
 })
 """MAVLink parameter names -> ControlParams fields with the accepted range (field units)."""
 

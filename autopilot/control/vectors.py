@@ -25,7 +25,8 @@ N_N = 20
 
 # Target vector (set by autopilot.commands through the core).
 T_MODE, T_ALPHA, T_BETA, T_PHI, T_NZ, T_ALT, T_CLIMB, T_V, T_HDG, T_LAT = range(10)
-T_N = 10
+T_P_RATE = 10  # PILOT with PILOT_ROLL_MODE 1: roll rate about the velocity vector [rad/s]
+T_N = 11
 
 # Memory vector.
 M_ALPHA = 0  # prefilter (x, v) pairs: alpha 0-1, beta 2-3, phi 4-5, nz 6-7, alt 8-9, speed 10-11
@@ -56,7 +57,9 @@ M_SIGMA = 50  # sigma: roll angle about the velocity vector, integrated p_s [rad
 M_SIGMA_CMD = 51  # sigma command (the bank target's capture, held where it is undefined) [rad]
 M_VHAT = 52  # complementary-filter airspeed estimate [m/s] (the measurement while off)
 M_VINT = 53  # integral of the airspeed error z_V [m] (0 while off)
-M_N = 54
+M_MU_HOLD = 54  # PILOT roll-rate stick: the bank of the velocity vector held at zero rate [rad]
+M_MU_HOLD_SET = 55  # 1 while M_MU_HOLD holds (0: rolling, or the bank undefined since)
+M_N = 56
 
 # Output vector.
 O_DE, O_DA, O_DR, O_THR = 0, 1, 2, 3

@@ -49,7 +49,7 @@ def entry_commands(step: CommandStep | AfterStep, index: int, alpha_ref_deg: flo
     alpha = f32(resolve_alpha(step, alpha_ref_deg, index))
     beta, roll = f32(step.beta_deg), f32(step.roll_deg)
     if step.nz_g is not None:
-        out.append(ac.SetLoadFactor(_f32(step.nz_g), roll))
+        out.append(ac.SetLoadFactor(_f32(step.nz_g), roll, f32(step.roll_rate_dps)))
     elif alpha is not None or beta is not None or roll is not None:
         out.append(ac.SetAttitudeTarget(alpha, beta, roll))
     if step.altitude_m is not None:
@@ -90,7 +90,9 @@ def wire_command(cmd: Any) -> tuple[int, list[float]]:
     if isinstance(cmd, ac.SetAttitudeTarget):
         return mav.MAV_CMD_USER_1, [v(cmd.alpha_deg), v(cmd.beta_deg), v(cmd.roll_deg)]
     if isinstance(cmd, ac.SetLoadFactor):
-        return mav.MAV_CMD_USER_2, [float(cmd.nz_g), v(cmd.roll_deg)]
+        if cmd.roll_rate_dps is None:  # the paper's two parameters, as before
+            return mav.MAV_CMD_USER_2, [float(cmd.nz_g), v(cmd.roll_deg)]
+        return mav.MAV_CMD_USER_2, [float(cmd.nz_g), v(cmd.roll_deg), float(cmd.roll_rate_dps)]
     if isinstance(cmd, ac.SetAltitude):
         if cmd.climb_rate_mps is None:  # the handler's default rate, as offline
             return mav.MAV_CMD_DO_CHANGE_ALTITUDE, [float(cmd.altitude_m),

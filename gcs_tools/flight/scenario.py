@@ -17,11 +17,11 @@ through the command handler, before the entry's mode and targets, in the order g
 and ranges checked here), ``mode`` (ATTITUDE | PILOT | AUTOPILOT), ``alpha_deg`` or
 ``alpha_delta_deg`` (the same target given relative to the trim angle of attack, which is
 only known once the aircraft is trimmed: resolved by :func:`resolve_alpha`), ``beta_deg``,
-``roll_deg``, ``nz_g``, ``altitude_m`` (optionally ``climb_rate_mps``, magnitude used, sign
-ignored as the command handler does), ``airspeed_mps``, ``heading_deg``. Keys in one entry
-combine; the entry is translated into typed commands of :mod:`autopilot.commands`
-(parameters, then the mode, then the targets) by the simulator, so a scenario goes through
-the same handler as MAVLink commands.
+``roll_deg``, ``nz_g`` (with ``roll_rate_dps`` under PILOT_ROLL_MODE 1), ``altitude_m``
+(optionally ``climb_rate_mps``, magnitude used, sign ignored as the command handler does),
+``airspeed_mps``, ``heading_deg``. Keys in one entry combine; the entry is translated into
+typed commands of :mod:`autopilot.commands` (parameters, then the mode, then the targets)
+by the simulator, so a scenario goes through the same handler as MAVLink commands.
 
 Everything is checked before anything flies: unknown keys, wrong types, NaN/inf, targets
 outside the envelope below, an entry earlier than the one before it, or after the end of the
@@ -196,6 +196,9 @@ class _Targets(BaseModel):
     """Roll-angle target [deg]."""
     nz_g: float | None = _f(NZ_MIN_G, NZ_MAX_G)
     """Load-factor target [g] (PILOT)."""
+    roll_rate_dps: float | None = _f(-360.0, 360.0)
+    """Roll rate about the velocity vector [deg/s] (PILOT with the parameter
+    PILOT_ROLL_MODE 1, with ``nz_g``; 0 holds the wings)."""
     altitude_m: float | None = _f(ALTITUDE_MIN_M, ALTITUDE_MAX_M)
     """Altitude target [m] (AUTOPILOT)."""
     climb_rate_mps: float | None = _f(-CLIMB_RATE_MAX_MPS, CLIMB_RATE_MAX_MPS)
@@ -220,6 +223,8 @@ class _Targets(BaseModel):
             raise ValueError("climb_rate_mps needs altitude_m in the same entry")
         if self.climb_rate_mps == 0.0:
             raise ValueError("climb_rate_mps: must be non-zero")
+        if self.roll_rate_dps is not None and self.nz_g is None:
+            raise ValueError("roll_rate_dps needs nz_g in the same entry (PILOT)")
         if self.nz_g is not None and (self.alpha_deg is not None or self.beta_deg is not None
                                       or self.alpha_delta_deg is not None):
             raise ValueError("nz_g (PILOT) and alpha/beta (ATTITUDE) cannot combine")
@@ -415,7 +420,8 @@ class Expectation(BaseModel):
 
 
 TARGET_KEYS: tuple[str, ...] = ("alpha_deg", "alpha_delta_deg", "beta_deg", "roll_deg", "nz_g",
-                                "altitude_m", "climb_rate_mps", "airspeed_mps", "heading_deg")
+                                "roll_rate_dps", "altitude_m", "climb_rate_mps", "airspeed_mps",
+                                "heading_deg")
 """Keys of :class:`CommandStep` that set a target."""
 
 _STEP_TAGS = {"<at_s>": CommandStep, "<after_s>": AfterStep, "<wait>": WaitStep}

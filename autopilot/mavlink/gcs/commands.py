@@ -21,7 +21,8 @@ MAV_CMD_GUIDED_CHANGE_HEADING (43002)     p1 heading type (COG = heading: no win
 MAV_CMD_USER_1 (31010)                    attitude target: p1 alpha, p2 beta, p3 roll [deg],
                                           NaN keeps the present target
 MAV_CMD_USER_2 (31011)                    load-factor target: p1 n_z [g], p2 roll [deg]
-                                          (NaN keeps)
+                                          (NaN keeps), p3 roll rate [deg/s] with
+                                          PILOT_ROLL_MODE 1 (0 holds the wings)
 MAV_CMD_SET_MESSAGE_INTERVAL (511)        p1 msg id, p2 interval [us] (-1 off, 0 default);
                                           p7 = 2 applies to every ground station and the
                                           default, otherwise to the requester only
@@ -247,7 +248,14 @@ class CommandsMixin(EndpointBase):
                                                    none_if_nan(c.p[2])), "USER_1")
 
     def _cmd_user_2(self, peer: Peer, c: Cmd) -> CommandReply:
-        return self._result(cmds.SetLoadFactor(c.p[0], none_if_nan(c.p[1])), "USER_2")
+        roll, rate = none_if_nan(c.p[1]), none_if_nan(c.p[2])
+        # a parameter left out of a COMMAND_LONG is 0: the one the mode does not use is
+        # dropped when 0 (and refused with the reason otherwise)
+        if self.core.params.pilot_roll_mode == 1:
+            roll = None if roll == 0.0 else roll
+        else:
+            rate = None if rate == 0.0 else rate
+        return self._result(cmds.SetLoadFactor(c.p[0], roll, rate), "USER_2")
 
     def _cmd_request_capabilities(self, peer: Peer, c: Cmd) -> CommandReply:
         return Result.ACCEPTED, "", [identity.autopilot_version(self.config.instance)]

@@ -46,7 +46,9 @@ def manual_to_targets(x: int, y: int, z: int, nz_min_g: float, nz_max_g: float,
     - x (pitch stick, -1000..1000): n_z = 1 + x/1000 (nz_max - 1) for x >= 0 (full aft
       stick = LIM_NZ_MAX, 9 g), 1 + x/1000 (1 - nz_min) below (full forward = LIM_NZ_MIN,
       -3 g); centred stick = 1 g;
-    - y (roll stick, -1000..1000): roll angle = y/1000 LIM_ROLL (80 deg);
+    - y (roll stick, -1000..1000): roll angle = y/1000 LIM_ROLL (80 deg), or with
+      PILOT_ROLL_MODE 1 roll rate = y/1000 PILOT_ROLL_RATE (180 deg/s; the caller passes
+      that scale as ``roll_max_deg``; centred: the wings held);
     - z (throttle, 0..1000): airspeed target from LIM_SPD_MIN (0) to LIM_SPD_MAX (1000);
     - r (rudder) is not used: PILOT holds zero sideslip.
     An axis at INT16_MAX (MAVLink's "invalid") gives None. Values beyond the ranges raise
@@ -96,7 +98,9 @@ class ManualMixin(EndpointBase):
                 f"{self.core.targets.altitude_m:.0f} m, {v:.0f} m/s", SEV_CRITICAL)
             return
         # AUTOPILOT cannot engage here (e.g. bank too steep): level the wings in PILOT first
-        self._apply(cmds.SetLoadFactor(1.0, 0.0), "MANUAL_CONTROL failsafe", user=False)
+        level = (cmds.SetLoadFactor(1.0, None, 0.0) if self.core.params.pilot_roll_mode == 1
+                 else cmds.SetLoadFactor(1.0, 0.0))  # the rate stick: the wings held
+        self._apply(level, "MANUAL_CONTROL failsafe", user=False)
         self._failsafe_pending = True
         if not self._failsafe_reported:
             self._failsafe_reported = True
@@ -113,16 +117,19 @@ class ManualMixin(EndpointBase):
                                 f"PILOT mode only (now {self.core.mode.name})")
             return
         p = self.core.params
+        rate_stick = p.pilot_roll_mode == 1
         try:
             nz, roll, speed = manual_to_targets(
-                m.x, m.y, m.z, p.nz_min_g, p.nz_max_g, math.degrees(p.roll_max_rad),
+                m.x, m.y, m.z, p.nz_min_g, p.nz_max_g,
+                math.degrees(p.pilot_roll_rate_max_rad_s if rate_stick else p.roll_max_rad),
                 p.airspeed_min_mps, p.airspeed_max_mps)
         except ValueError as e:
             self._reject_stream(peer, "MANUAL_CONTROL", str(e))
             return
         if nz is None:
             nz = self.core.targets.nz_g
-        res = self._apply(cmds.SetLoadFactor(nz, roll), "MANUAL_CONTROL")
+        cmd = cmds.SetLoadFactor(nz, None, roll) if rate_stick else cmds.SetLoadFactor(nz, roll)
+        res = self._apply(cmd, "MANUAL_CONTROL")
         if not res.accepted:
             self._reject_stream(peer, "MANUAL_CONTROL", res.reason)
             return
