@@ -8,7 +8,9 @@ codec and the laws, no sockets) asserted on simulation time:
 - zero rate holds the wings where they are: the bank of the velocity vector drifts < 1 deg in
   5 s of a ~33 deg turn at 1.41 g (measured 0.1 deg);
 - the loop of ``scenarios/envelope-loop.yaml`` flown with the rate stick centred stays wings
-  level through the vertical (no Euler angle in the hold).
+  level through the vertical (no Euler angle in the hold): the bank of the velocity vector,
+  where it is defined (|gamma| < 45 deg), within 2 deg of upright or inverted (measured
+  0.92 deg hi-fi, 0.00 lo-fi), hi-fi and lo-fi.
 
 The MANUAL_CONTROL y axis as a rate over the real UDP path is in
 ``tests/test_autopilot_process.py``; the handler's refusals in
@@ -33,11 +35,12 @@ ROOT = Path(__file__).resolve().parents[1]
 RATE_MODE = {"PILOT_ROLL_MODE": 1}
 
 
-def _fly(commands: list[dict[str, Any]], aero: str, duration_s: float) -> SimulationResult:
-    data = {"name": f"roll-rate-{aero}", "aircraft": {"aero": aero, "xcg": 0.35},
-            "trim": {"altitude_m": 4500, "airspeed_mps": 175}, "duration_s": duration_s,
-            "commands": commands}
-    return simulate(parse_scenario(data, "inline"))
+def _fly(name: str, aero: str, **changes: Any) -> SimulationResult:
+    data = yaml.safe_load((ROOT / "scenarios" / f"{name}.yaml").read_text())
+    data["aircraft"]["aero"] = aero
+    data["name"] = f"{name}-{aero}"
+    data.update(changes)
+    return simulate(parse_scenario(data, f"{name}.yaml"))
 
 
 def _stability_roll_rate_dps(c: dict[str, np.ndarray]) -> np.ndarray:
@@ -53,15 +56,10 @@ def _bank_deg(c: dict[str, np.ndarray], sel: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("aero", ["hifi", "lofi"])
 def test_roll_rate_stick_rates_and_hold(aero: str) -> None:
-    """Full rolls at 90 deg/s (4 s) and -180 deg/s (2 s) at 1 g, then a 45 deg bank rolled
-    in at 30 deg/s and held with the stick centred in a level turn (1.41 g)."""
-    r = _fly([{"at_s": 0, "mode": "PILOT", "params": RATE_MODE},
-              {"at_s": 1, "nz_g": 1, "roll_rate_dps": 90},
-              {"at_s": 5, "nz_g": 1, "roll_rate_dps": 0},
-              {"at_s": 7, "nz_g": 1, "roll_rate_dps": -180},
-              {"at_s": 9, "nz_g": 1, "roll_rate_dps": 0},
-              {"at_s": 11, "nz_g": 1.414, "roll_rate_dps": 30},
-              {"at_s": 12.5, "nz_g": 1.414, "roll_rate_dps": 0}], aero, 19.5)
+    """``scenarios/envelope-roll-rate.yaml``: full rolls at 90 deg/s (4 s) and -180 deg/s
+    (2 s) at 1 g, then a bank rolled in at 30 deg/s and held with the stick centred in a
+    turn at 1.41 g."""
+    r = _fly("envelope-roll-rate", aero)
     c = r.columns
     t = c["t_s"]
     assert r.completed
@@ -78,14 +76,11 @@ def test_roll_rate_stick_rates_and_hold(aero: str) -> None:
     assert float(np.max(bank) - np.min(bank)) < 1.0
 
 
-@pytest.mark.parametrize("aero", ["hifi"])
+@pytest.mark.parametrize("aero", ["hifi", "lofi"])
 def test_loop_with_the_rate_stick_centred_stays_wings_level(aero: str) -> None:
-    data = yaml.safe_load((ROOT / "scenarios" / "envelope-loop.yaml").read_text())
     commands = [{"at_s": 0, "mode": "PILOT", "params": RATE_MODE},
                 {"at_s": 2, "nz_g": 6, "roll_rate_dps": 0}]
-    data.update(name=f"loop-rate-{aero}", duration_s=27.0, commands=commands,
-                aircraft=dict(data["aircraft"], aero=aero))
-    r = simulate(parse_scenario(data, "inline"))
+    r = _fly("envelope-loop", aero, duration_s=27.0, commands=commands)
     c = r.columns
     assert r.completed
     assert float(np.max(c["theta_deg"])) > 85.0  # through the vertical
