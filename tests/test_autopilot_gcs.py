@@ -578,6 +578,27 @@ def test_manual_control_failsafe_levels_first_when_autopilot_cannot_engage(h):
     assert abs(math.degrees(h.core.last_nav.phi_rad)) < 10.0
 
 
+def test_manual_control_failsafe_levels_with_the_roll_rate_stick(h):
+    """PILOT_ROLL_MODE 1: the failsafe levels the wings through a roll rate (it cannot give
+    a roll angle) until AUTOPILOT's guard (|roll| <= 2 LIM_BANK) lets it engage."""
+    for name, value in ((b"LIM_BANK", math.radians(5.0)), (b"PILOT_ROLL_MODE", 1.0)):
+        h.send(mav.MAVLink_param_set_message(1, 1, name, value, mav.MAV_PARAM_TYPE_REAL32))
+    assert h.core.params.pilot_roll_mode == 1
+    h.set_mode(CustomMode.PILOT)
+    h.run(1.0, each=lambda hh: hh.send(mav.MAVLink_manual_control_message(1, 0, 167, 32767, 0,
+                                                                          0)))  # 30 deg/s
+    h.run(1.0, each=lambda hh: hh.send(mav.MAVLink_manual_control_message(1, 0, 0, 32767, 0,
+                                                                          0)))  # held
+    assert math.degrees(h.core.last_nav.phi_rad) > 15.0
+    h.clear()
+    h.run(1.1)
+    assert any("levelling" in t for t in h.texts())
+    assert h.core.targets.roll_rate_rad_s < 0.0 and h.core.targets.nz_g == 1.0
+    h.run(4.0)
+    assert h.core.mode == CustomMode.AUTOPILOT
+    assert abs(math.degrees(h.core.last_nav.phi_rad)) < 10.0
+
+
 def test_manual_control_throttle_sets_speed_once(h):
     h.set_mode(CustomMode.PILOT)
     h.send(mav.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0))

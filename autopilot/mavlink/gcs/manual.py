@@ -71,6 +71,18 @@ def manual_to_targets(x: int, y: int, z: int, nz_min_g: float, nz_max_g: float,
 
 
 
+FAILSAFE_LEVEL_GAIN_PER_S = 1.0
+"""The failsafe's levelling roll rate with the roll-rate stick: this gain times the roll
+angle [1/s] (AUTOPILOT's guard, which the levelling serves, is on the roll angle) ..."""
+FAILSAFE_LEVEL_RATE_MAX_DPS = 30.0
+"""... limited to this [deg/s]."""
+
+
+def _levelling_rate_dps(phi_rad: float) -> float:
+    rate = -FAILSAFE_LEVEL_GAIN_PER_S * math.degrees(phi_rad)
+    return min(max(rate, -FAILSAFE_LEVEL_RATE_MAX_DPS), FAILSAFE_LEVEL_RATE_MAX_DPS)
+
+
 class ManualMixin(EndpointBase):
     """Manual of the ground-station endpoint (see the module docstring)."""
 
@@ -98,8 +110,9 @@ class ManualMixin(EndpointBase):
                 f"{self.core.targets.altitude_m:.0f} m, {v:.0f} m/s", SEV_CRITICAL)
             return
         # AUTOPILOT cannot engage here (e.g. bank too steep): level the wings in PILOT first
-        level = (cmds.SetLoadFactor(1.0, None, 0.0) if self.core.params.pilot_roll_mode == 1
-                 else cmds.SetLoadFactor(1.0, 0.0))  # the rate stick: the wings held
+        # (the rate stick: a levelling roll rate, renewed at every frame until it engages)
+        level = (cmds.SetLoadFactor(1.0, None, _levelling_rate_dps(nav.phi_rad))
+                 if self.core.params.pilot_roll_mode == 1 else cmds.SetLoadFactor(1.0, 0.0))
         self._apply(level, "MANUAL_CONTROL failsafe", user=False)
         self._failsafe_pending = True
         if not self._failsafe_reported:
