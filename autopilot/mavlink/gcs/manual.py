@@ -46,7 +46,9 @@ def manual_to_targets(x: int, y: int, z: int, nz_min_g: float, nz_max_g: float,
     - x (pitch stick, -1000..1000): n_z = 1 + x/1000 (nz_max - 1) for x >= 0 (full aft
       stick = LIM_NZ_MAX, 9 g), 1 + x/1000 (1 - nz_min) below (full forward = LIM_NZ_MIN,
       -3 g); centred stick = 1 g;
-    - y (roll stick, -1000..1000): roll angle = y/1000 LIM_ROLL (80 deg);
+    - y (roll stick, -1000..1000): roll angle = y/1000 LIM_ROLL (80 deg), or with
+      PILOT_ROLL_MODE 1 roll rate = y/1000 PILOT_ROLL_RATE (180 deg/s; the caller passes
+      that scale as ``roll_max_deg``; centred: the wings held);
     - z (throttle, 0..1000): airspeed target from LIM_SPD_MIN (0) to LIM_SPD_MAX (1000);
     - r (rudder) is not used: PILOT holds zero sideslip.
     An axis at INT16_MAX (MAVLink's "invalid") gives None. Values beyond the ranges raise
@@ -67,6 +69,18 @@ def manual_to_targets(x: int, y: int, z: int, nz_min_g: float, nz_max_g: float,
         speed = v_min + z / 1000.0 * (v_max - v_min)
     return nz, roll, speed
 
+
+
+FAILSAFE_LEVEL_GAIN_PER_S = 1.0
+"""The failsafe's levelling roll rate with the roll-rate stick: this gain times the roll
+angle [1/s] (AUTOPILOT's guard, which the levelling serves, is on the roll angle) ..."""
+FAILSAFE_LEVEL_RATE_MAX_DPS = 30.0
+"""... limited to this [deg/s]."""
+
+
+def _levelling_rate_dps(phi_rad: float) -> float:
+    rate = -FAILSAFE_LEVEL_GAIN_PER_S * math.degrees(phi_rad)
+    return min(max(rate, -FAILSAFE_LEVEL_RATE_MAX_DPS), FAILSAFE_LEVEL_RATE_MAX_DPS)
 
 
 class ManualMixin(EndpointBase):
@@ -96,7 +110,10 @@ class ManualMixin(EndpointBase):
                 f"{self.core.targets.altitude_m:.0f} m, {v:.0f} m/s", SEV_CRITICAL)
             return
         # AUTOPILOT cannot engage here (e.g. bank too steep): level the wings in PILOT first
-        self._apply(cmds.SetLoadFactor(1.0, 0.0), "MANUAL_CONTROL failsafe", user=False)
+        # (the rate stick: a levelling roll rate, renewed at every frame until it engages)
+        level = (cmds.SetLoadFactor(1.0, None, _levelling_rate_dps(nav.phi_rad))
+                 if self.core.params.pilot_roll_mode == 1 else cmds.SetLoadFactor(1.0, 0.0))
+        self._apply(level, "MANUAL_CONTROL failsafe", user=False)
         self._failsafe_pending = True
         if not self._failsafe_reported:
             self._failsafe_reported = True
@@ -113,16 +130,19 @@ class ManualMixin(EndpointBase):
                                 f"PILOT mode only (now {self.core.mode.name})")
             return
         p = self.core.params
+        rate_stick = p.pilot_roll_mode == 1
         try:
             nz, roll, speed = manual_to_targets(
-                m.x, m.y, m.z, p.nz_min_g, p.nz_max_g, math.degrees(p.roll_max_rad),
+                m.x, m.y, m.z, p.nz_min_g, p.nz_max_g,
+                math.degrees(p.pilot_roll_rate_max_rad_s if rate_stick else p.roll_max_rad),
                 p.airspeed_min_mps, p.airspeed_max_mps)
         except ValueError as e:
             self._reject_stream(peer, "MANUAL_CONTROL", str(e))
             return
         if nz is None:
             nz = self.core.targets.nz_g
-        res = self._apply(cmds.SetLoadFactor(nz, roll), "MANUAL_CONTROL")
+        cmd = cmds.SetLoadFactor(nz, None, roll) if rate_stick else cmds.SetLoadFactor(nz, roll)
+        res = self._apply(cmd, "MANUAL_CONTROL")
         if not res.accepted:
             self._reject_stream(peer, "MANUAL_CONTROL", res.reason)
             return
