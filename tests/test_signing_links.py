@@ -171,6 +171,31 @@ def test_frame_signer_several_streams_in_one_datagram():
     assert rx.counters.bad_signature == 1
 
 
+def test_frame_signer_replay_rule_across_the_compiled_fast_path():
+    """The last single-stream datagram's stream is checked inside the compiled call (the
+    plant link's case); datagrams of another stream switch it, and neither stream's replay
+    gets through at any point of the switching."""
+    a = encode_actuator_controls(120_000, -0.05, 0.01, 0.002, 0.4, 9)
+    b = bytes(mav.MAVLink_heartbeat_message(1, 8, 0, 0, 4, 3).pack(mav.MAVLink(None, 7, 1)))
+    rx = FrameSigner(KEY, now_unix_s=UNIX_S)
+    a1, a2, a3 = (_pymavlink_signed(a, KEY, TS + k) for k in (1, 2, 3))
+    b1, b2 = (_pymavlink_signed(b, KEY, TS + k) for k in (1, 2))
+    assert rx.verify(a1) and rx.verify(a2)  # a new stream, then the fast path
+    assert not rx.verify(a2) and not rx.verify(a1)  # replays on the fast path
+    assert rx.verify(b1)  # another stream takes the fast path over
+    assert not rx.verify(a2)  # ... and stream a's last is still known
+    assert rx.verify(b2) and not rx.verify(b2)
+    assert rx.verify(a3) and not rx.verify(b2) and not rx.verify(a3)
+    c = rx.counters
+    assert (c.accepted, c.replay, c.bad_signature, c.unsigned, c.malformed) == (5, 6, 0, 0, 0)
+    assert rx.timestamp >= TS + 3  # the newest incoming timestamp moved ours on
+    # a bad signature on the fast path's stream is counted as such and records nothing
+    forged = bytearray(_pymavlink_signed(a, KEY, TS + 10**6))
+    forged[-1] ^= 1
+    assert not rx.verify(bytes(forged)) and rx.counters.bad_signature == 1
+    assert rx.verify(_pymavlink_signed(a, KEY, TS + 4))
+
+
 def test_frame_signer_signs_what_pymavlink_does_not_know():
     """The signed flag patches the CRC by a constant of the frame length whatever the
     message, so a frame of an id outside the dialect is signed too, and verifies."""

@@ -34,8 +34,13 @@ key already, or the compiled FIPS 180-4 code of that module when libcrypto canno
 signing cost the plant link a quarter of its lockstep rate, almost all of it the Python
 around the hash; with the numba hash, sign + verify of a plant datagram and of an actuator
 frame took 18.5 us of CPU per step (the minimum over repeats), with OpenSSL's 8.7 us
-(``benchmarks/bench_lockstep.py --signed``). The replay rule (per stream, on the frames'
-timestamps) stays in Python, on the arrays the compiled check returns.
+(``benchmarks/bench_lockstep.py --signed``). The signer's whole state (key midstate, scratch,
+the CRC patches, the timestamp, the last stream's replay mark, the check's table) is one byte
+array, so each call passes the datagram and that array only (numba's handling costs a few
+hundred ns per array argument, the hash of a frame about as much). The replay rule of the
+plant link's case -- the same single stream as the last datagram, in order and newer -- is
+decided in the compiled check; any other case (a new stream, several streams, a replay, a bad
+frame) in Python, on what the check left in the state.
 
 Imports: numba, numpy, fastcrc (pymavlink's X.25 as the fallback, through ``wire``);
 libcrypto through ctypes and llvmlite, when a signer is made.
@@ -82,9 +87,27 @@ def _signed_size(n: int) -> int:
 
 
 _MAX_FRAME = fp.HEADER_LEN_V2 + 255 + fp.CRC_LEN + fp.SIGNATURE_LEN  # the longest frame
-_DIGEST_AT = KEYED_STATE_LEN  # work buffer: hash scratch, digest, a copy of the frame
-_FRAME_AT = _DIGEST_AT + DIGEST_LEN
-_WORK_LEN = _FRAME_AT + _MAX_FRAME
+_N_DELTAS = fp.HEADER_LEN_V2 + 255 + fp.CRC_LEN + 1  # _flag_deltas' length
+
+# The signer's state: ONE uint8 array, the only argument of the kernels besides the datagram
+# (and the output buffer of _sign_frames), because every array argument costs the call from
+# Python a few hundred ns of numba's argument handling, several times the hash of a frame.
+# Regions (byte offsets):
+_KEYED_AT = 0  # the key's state of keyed_sha256
+_SCRATCH_AT = _KEYED_AT + KEYED_STATE_LEN  # keyed_sha256's scratch
+_DIGEST_AT = _SCRATCH_AT + KEYED_STATE_LEN  # a digest
+_FRAME_AT = _DIGEST_AT + DIGEST_LEN  # a copy of the frame being checked (the hash reads a
+_DELTAS_AT = _FRAME_AT + _MAX_FRAME  # pointer, ``bytes`` have none); _flag_deltas as uint16
+_VARS_AT = (_DELTAS_AT + 2 * _N_DELTAS + 7) // 8 * 8  # int64 variables (_V_*), aligned
+_N_VARS = 16
+_TABLE_AT = _VARS_AT + 8 * _N_VARS  # int64 [2, _MAX_FRAMES]: each checked frame's stream, ts
+_STATE_LEN = _TABLE_AT + 16 * _MAX_FRAMES
+# the int64 variables: the next outgoing timestamp, the link id, the *hot* stream (the last
+# single-stream datagram's, -1: none) and its last timestamp, then what _check_frames found
+# (for the general path in Python: verdict, frames checked, mixed, stream, first and last
+# timestamp, ordered; see _check_frames)
+_V_TS, _V_LINK, _V_HOT, _V_HOT_TS = 0, 1, 2, 3
+_V_VERDICT, _V_FRAMES, _V_MIXED, _V_STREAM, _V_FIRST, _V_LAST, _V_ORDERED = 4, 5, 6, 7, 8, 9, 10
 
 
 @nb.njit(cache=True)
@@ -94,7 +117,7 @@ def _flag_deltas():
     crc(a ^ d) = crc(a) ^ crc0(d) with crc0 the CRC from 0, so the change is crc0 of the one
     bit followed by the rest of the CRC's input (header after the magic byte, payload,
     CRC_EXTRA) as zeros -- the same for every message, CRC_EXTRA included."""
-    table = np.zeros(fp.HEADER_LEN_V2 + 255 + fp.CRC_LEN + 1, dtype=np.int64)
+    table = np.zeros(_N_DELTAS, dtype=np.int64)
     for frame_len in range(fp.HEADER_LEN_V2 + fp.CRC_LEN, len(table)):
         crc = 0
         for i in range(frame_len - 2):  # the CRC covers bytes 1 .. len - 3 and CRC_EXTRA
@@ -107,14 +130,18 @@ def _flag_deltas():
 
 
 @nb.njit(cache=True)
-def _sign_frames(buf, keyed, work, out, link, ts, flag_deltas):
-    """(length written to ``out``, next timestamp) of signing ``buf`` (bytes): see
-    :meth:`FrameSigner.sign`. ``out`` (uint8) holds at least :func:`_signed_size` bytes;
-    ``keyed``: the key's state of :data:`autopilot.protocol.sha256.keyed_sha256`; ``work``:
-    scratch (:data:`_WORK_LEN` bytes)."""
+def _sign_frames(buf, st, out):
+    """Sign ``buf`` (bytes) into ``out`` (uint8, at least :func:`_signed_size` bytes) with
+    the signer state ``st`` (see :meth:`FrameSigner.sign`); returns the length written. The
+    timestamp and the link id are ``st``'s variables; the timestamp moves on by one per
+    frame signed."""
+    v = st[_VARS_AT:_TABLE_AT].view(np.int64)
+    ts = v[_V_TS]
+    link = v[_V_LINK]
+    keyed = st[_KEYED_AT:_SCRATCH_AT]
+    scratch = st[_SCRATCH_AT:_DIGEST_AT]
+    digest = st[_DIGEST_AT:_FRAME_AT]
     n = len(buf)
-    scratch = work[:_DIGEST_AT]
-    digest = work[_DIGEST_AT:_FRAME_AT]
     i = 0
     o = 0
     while i < n:
@@ -125,8 +152,9 @@ def _sign_frames(buf, keyed, work, out, link, ts, flag_deltas):
             end = i + 12 + buf[i + 1]
             if flags == 0 and end <= n:
                 crc_at = end - 2
+                d = _DELTAS_AT + 2 * (end - i)
                 crc = (np.int64(buf[crc_at]) | (np.int64(buf[crc_at + 1]) << 8)) \
-                    ^ flag_deltas[end - i]
+                    ^ (np.int64(st[d]) | (np.int64(st[d + 1]) << 8))
                 first = o
                 for j in range(i, crc_at):
                     out[o] = buf[j]
@@ -153,26 +181,34 @@ def _sign_frames(buf, keyed, work, out, link, ts, flag_deltas):
             out[o] = buf[j]
             o += 1
         i = end
-    return o, ts
+    v[_V_TS] = ts
+    return o
 
 
 @nb.njit(cache=True)
-def _check_frames(buf, keyed, work, table):
-    """Every frame of ``buf`` (bytes) signed with the key of ``keyed``? (verdict, frames
-    checked, mixed, stream, first timestamp, last timestamp, ordered).
+def _check_frames(buf, st):
+    """Check the signature of every frame of ``buf`` (bytes) with the signer state ``st``;
+    True when the datagram is accepted here: every frame signed with the key, all of the hot
+    stream, in order and newer than its last (that stream and the outgoing timestamp then
+    move on). False: the general path decides (:meth:`FrameSigner._verify_general`), from
+    what this wrote to ``st``'s variables -- verdict, frames checked, mixed, stream, first
+    and last timestamp, ordered -- and table.
 
     A verdict other than ``_OK`` is about frame number ``frames checked``; the frames before
     it are signed with the key. Frame ``j``'s stream (link id << 16 | system << 8 |
-    component) and timestamp go to ``table[0, j]``, ``table[1, j]``. ``mixed``: the checked
-    frames are of more than one stream (then ``table`` says which); otherwise ``stream`` is
-    theirs, and ``ordered`` the number of leading frames whose timestamps increase."""
+    component) and timestamp go to the table's rows 0 and 1. ``mixed``: the checked frames
+    are of more than one stream (the table says which); otherwise ``stream`` is theirs, and
+    ``ordered`` the number of leading frames whose timestamps increase."""
+    v = st[_VARS_AT:_TABLE_AT].view(np.int64)
+    table = st[_TABLE_AT:].view(np.int64)
+    keyed = st[_KEYED_AT:_SCRATCH_AT]
+    scratch = st[_SCRATCH_AT:_DIGEST_AT]
+    digest = st[_DIGEST_AT:_FRAME_AT]
+    frame = st[_FRAME_AT:_DELTAS_AT]
     n = len(buf)
-    scratch = work[:_DIGEST_AT]
-    digest = work[_DIGEST_AT:_FRAME_AT]
-    frame = work[_FRAME_AT:]
     i = 0
     k = 0
-    mixed = False
+    mixed = 0
     ordered = 0
     stream = -1
     first = last = np.int64(-1)
@@ -200,18 +236,31 @@ def _check_frames(buf, keyed, work, table):
         t = np.int64(0)
         for j in range(6):
             t |= np.int64(buf[end - 12 + j]) << (8 * j)
-        table[0, k] = s
-        table[1, k] = t
+        table[k] = s
+        table[_MAX_FRAMES + k] = t
         if k == 0:
             stream, first, ordered = s, t, 1
         elif s != stream:
-            mixed = True
+            mixed = 1
         elif ordered == k and t > last:
             ordered += 1
         last = t
         k += 1
         i = end
-    return verdict, k, mixed, stream, first, last, ordered
+    if (verdict == _OK and k > 0 and mixed == 0 and ordered == k and stream == v[_V_HOT]
+            and first > v[_V_HOT_TS]):
+        v[_V_HOT_TS] = last
+        if last > v[_V_TS]:
+            v[_V_TS] = last
+        return True
+    v[_V_VERDICT] = verdict
+    v[_V_FRAMES] = k
+    v[_V_MIXED] = mixed
+    v[_V_STREAM] = stream
+    v[_V_FIRST] = first
+    v[_V_LAST] = last
+    v[_V_ORDERED] = ordered
+    return False
 
 
 @dataclass
@@ -247,35 +296,49 @@ class FrameSigner:
         hasher = select_keyed_sha256()  # before the kernels are linked (see sha256)
         self.sha256_backend = hasher.backend
         """Which SHA-256 signs and checks (``openssl`` or ``numba``)."""
-        self._keyed = hasher.key_state(key)
-        self._work = np.zeros(_WORK_LEN, dtype=np.uint8)
-        self._flag_deltas = _flag_deltas()
-        self._link_id = link_id
+        st = self._st = np.zeros(_STATE_LEN, dtype=np.uint8)
+        st[_KEYED_AT:_SCRATCH_AT] = hasher.key_state(key)
+        st[_DELTAS_AT:_DELTAS_AT + 2 * _N_DELTAS] = \
+            _flag_deltas().astype("<u2").view(np.uint8)
+        self._vars = st[_VARS_AT:_TABLE_AT].view(np.int64)  # the kernels' variables (_V_*)
+        self._table = st[_TABLE_AT:].view(np.int64).reshape(2, _MAX_FRAMES)
+        self._vars[_V_LINK] = link_id
+        self._vars[_V_HOT] = -1
         self.store = store
         """Where the timestamp is persisted (None: memory only)."""
         self.timestamp = max(unix_to_signing_timestamp(now_unix_s),
                              store.load() if store is not None else 0)
-        """The next outgoing timestamp [10 us since 2015-01-01 UTC]."""
         self.counters = FrameVerdict()
         self._clock = unix_to_signing_timestamp(now_unix_s)  # the last clock reading [10 us]
-        self._streams: dict[int, int] = {}  # link id << 16 | system << 8 | component -> ts
-        self._table = np.empty((2, _MAX_FRAMES), dtype=np.int64)  # _check_frames' output
+        # link id << 16 | system << 8 | component -> last timestamp, of every stream but the
+        # hot one (_V_HOT), whose entry here may be behind (_V_HOT_TS is its last)
+        self._streams: dict[int, int] = {}
         self._out = np.empty(_signed_size(1024), dtype=np.uint8)  # _sign_frames' output
+        self._out_view = self._out.data
         self._persist_at = 0 if store is not None else TIMESTAMP_MAX + 1  # memory only: never
         self._persist()
         # Load the compiled kernels now (numba's first use in a process can take seconds
-        # under load), so that the first sample of a link is not late: a signed empty frame
-        # of this signer's own types, checked against a throw-away table.
+        # under load), so that the first sample of a link is not late: a signed empty frame,
+        # on a copy of the state (nothing recorded, the timestamp unused).
         dummy = bytes((fp.MAGIC_V2,)) + bytes(fp.HEADER_LEN_V2 - 1 + fp.CRC_LEN)
-        n, _ts = _sign_frames(dummy, self._keyed, self._work, self._out, 0, 0,
-                              self._flag_deltas)
-        _check_frames(self._out[:n].tobytes(), self._keyed, self._work,
-                      np.empty((2, 1), dtype=np.int64))
+        scratch_state = st.copy()
+        n = _sign_frames(dummy, scratch_state, self._out)
+        _check_frames(self._out[:n].tobytes(), scratch_state)
+
+    @property
+    def timestamp(self) -> int:
+        """The next outgoing timestamp [10 us since 2015-01-01 UTC]."""
+        return int(self._vars[_V_TS])
+
+    @timestamp.setter
+    def timestamp(self, value: int) -> None:
+        self._vars[_V_TS] = value
 
     def advance(self, now_unix_s: float) -> None:
         """Move the timestamp up to the clock (never back) and persist it when due."""
         self._clock = max(self._clock, unix_to_signing_timestamp(now_unix_s))
-        self.timestamp = max(self.timestamp, self._clock)
+        if self._clock > self.timestamp:
+            self.timestamp = self._clock
         self._persist()
 
     def _persist(self) -> None:
@@ -292,31 +355,45 @@ class FrameSigner:
         :data:`autopilot.protocol.sha256.keyed_sha256`."""
         if type(datagram) is not bytes:
             datagram = bytes(datagram)  # one compiled specialisation
-        out = self._out
-        if len(out) < _signed_size(len(datagram)):
-            out = self._out = np.empty(_signed_size(len(datagram)), dtype=np.uint8)
-        n, ts = _sign_frames(datagram, self._keyed, self._work, out, self._link_id,
-                             self.timestamp, self._flag_deltas)
-        self.timestamp = ts
-        if ts >= self._persist_at:
+        if len(self._out) < _signed_size(len(datagram)):
+            self._out = np.empty(_signed_size(len(datagram)), dtype=np.uint8)
+            self._out_view = self._out.data
+        n = _sign_frames(datagram, self._st, self._out)
+        if self._vars[_V_TS] >= self._persist_at:
             self._persist()
-        return out[:n].tobytes()
+        return self._out_view[:n].tobytes()
 
     # --- input ------------------------------------------------------------------------------
     def verify(self, datagram: bytes) -> bool:
         """True when every frame of ``datagram`` is signed with the key and newer than the
         last of its stream (the streams then move on); False (counted by the reason of the
-        first frame that fails) otherwise, and nothing is recorded."""
-        c = self.counters
+        first frame that fails) otherwise, and nothing is recorded.
+
+        The plant link's case -- one stream, the same as the last datagram's, in order and
+        newer -- is decided inside the compiled call; anything else by
+        :meth:`_verify_general`, on what that call found."""
         if type(datagram) is not bytes:
             datagram = bytes(datagram)  # one compiled specialisation
-        verdict, n, mixed, stream, first, last, ordered = _check_frames(
-            datagram, self._keyed, self._work, self._table)
+        if _check_frames(datagram, self._st):
+            self.counters.accepted += 1
+            return True
+        return self._verify_general()
+
+    def _verify_general(self) -> bool:
+        """:meth:`verify` of the datagram :func:`_check_frames` has just looked at and not
+        accepted by itself (a new stream, several streams, a replay, a bad frame)."""
+        c = self.counters
+        v = self._vars
+        verdict, n, mixed, stream, first, last, ordered = v[_V_VERDICT:_V_ORDERED + 1].tolist()
+        streams = self._streams
+        hot = int(v[_V_HOT])
+        if hot >= 0:
+            streams[hot] = int(v[_V_HOT_TS])  # the hot stream's last, for the rules below
         seen: dict[int, int] | None = {}
         if n and mixed:
             seen = self._replay_check(n)
-        elif n:  # one stream (the plant link's case): its frames in order, newer than its last
-            known = self._streams.get(stream)
+        elif n:  # one stream: its frames in order, newer than its last
+            known = streams.get(stream)
             if ordered == n and (first + _NEW_STREAM_WINDOW >= self._clock if known is None
                                  else first > known):
                 seen = {stream: last}
@@ -336,7 +413,12 @@ class FrameSigner:
         if not n:
             c.malformed += 1
             return False
-        self._streams.update(seen)
+        streams.update(seen)
+        if not mixed:
+            hot = stream  # the next datagram of this stream is checked in the compiled call
+        if hot >= 0:
+            v[_V_HOT] = hot
+            v[_V_HOT_TS] = streams[hot]
         newest = max(seen.values())
         if newest > self.timestamp:
             self.timestamp = newest
