@@ -254,6 +254,16 @@ AUTOPILOT_CMD = (f"{shlex.quote(sys.executable)} -m autopilot.cli --sim {{host}}
 """The real peer of (d): ``f16-autopilot`` on the plant (``{signing}``: its plant-link key)."""
 
 
+_RESENT_RE = re.compile(r"final: .*?resent=(\d+)")
+
+
+def _resent(text: str) -> float:
+    """Samples the plant re-sent (its final line's ``resent=``): a reply later than the
+    retransmission timeout, or lost."""
+    found = _RESENT_RE.findall(text)
+    return float(found[-1]) if found else math.nan
+
+
 def _cpu_us(text: str) -> float:
     """The last ``cpu_us/step=`` / ``cpu_us/datagram=`` figure of a process's stderr."""
     found = _CPU_RE.findall(text)
@@ -283,6 +293,7 @@ def bench_plant(steps: int, peer_cmd: str | None, cpus: set[int] | None = None,
         if cpu is not None:
             cpu["plant_us"] = _cpu_us("".join(plant.lines))
             cpu["peer_us"] = _cpu_us(err)
+            cpu["resent"] = _resent("".join(plant.lines))
         return plant.final_rate()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((HOST, 0))
@@ -297,6 +308,7 @@ def bench_plant(steps: int, peer_cmd: str | None, cpus: set[int] | None = None,
     if cpu is not None:
         cpu["plant_us"] = _cpu_us("".join(plant.lines))
         cpu["peer_us"] = own["peer_s"] / n * 1e6
+        cpu["resent"] = _resent("".join(plant.lines))
     return n / (t_last - t_first)
 
 
@@ -331,6 +343,55 @@ def signing_work_us(reps: int = 7, n: int = 2000) -> tuple[float, str]:
         best = min(best, (time.process_time() - t0) / n * 1e6)
     assert plant.counters.accepted == peer.counters.accepted == reps * n
     return best, plant.sha256_backend
+
+
+def sansio_lockstep_us(steps: int = 1500, reps: int = 4) -> dict[bool, tuple[float, float]]:
+    """{signed: (autopilot, plant) time of one lockstep step [us]} of the two sans-IO cores
+    wired together in this process (``PlantServer`` <-> ``AutopilotNode``, the datagrams
+    handed over without sockets), unsigned and signed (``FrameSigner`` both ends) in
+    alternating runs: the lower quartile over the steps of each side's wall time per step.
+    A step takes ~0.1 ms, so most steps are not preempted and the quartile is their CPU
+    cost, whatever the load -- the cost of signing in the real code paths, interleaved with
+    the plant's integration and the laws (a cache the laws have used is not a tight loop's)."""
+    import numpy as np
+
+    from autopilot.mavlink.node import AutopilotNode, NodeConfig
+    from autopilot.protocol.framesign import FrameSigner
+    from autopilot.protocol.signing import passphrase_to_key
+    from sitl.clock import PacingConfig
+    from sitl.plant import PlantConfig, build_params
+    from sitl.server import PlantServer, ServerConfig
+    from sitl.trim import TrimTarget, trim
+
+    config = PlantConfig()
+    params = build_params(config)
+    tr = trim(TrimTarget(4500.0, 175.0), config, params)
+    x0, u0 = np.asarray(tr.state, float), np.asarray(tr.controls, float)
+    key = passphrase_to_key("bench")
+    plant_addr, peer_addr = (HOST, 1), (HOST, 2)
+    clock, tick = time.monotonic, time.perf_counter_ns
+    times: dict[bool, tuple[list[int], list[int]]] = {False: ([], []), True: ([], [])}
+    for i in range(reps):
+        for signed in ((False, True) if i % 2 == 0 else (True, False)):
+            signers = [FrameSigner(key, now_unix_s=time.time()) if signed else None
+                       for _ in range(2)]
+            server = PlantServer(ServerConfig(pacing=PacingConfig(speed=math.inf),
+                                              duration_s=steps * 0.01, initial_peer=peer_addr),
+                                 params, x0, u0, clock(), signer=signers[0])
+            node = AutopilotNode(NodeConfig(), plant_signer=signers[1])
+            node.core.warm_up()
+            ap, pl = times[signed]
+            while not server.done:
+                t0 = tick()
+                for data, _ in server.datagrams_to_send():
+                    node.feed_plant(data, plant_addr, clock())
+                t1 = tick()
+                for data, _ in node.plant_datagrams():
+                    server.on_datagram(data, peer_addr, clock())
+                ap.append(t1 - t0)
+                pl.append(tick() - t1)
+    return {s: (float(np.percentile(a, 25)) / 1e3, float(np.percentile(p, 25)) / 1e3)
+            for s, (a, p) in times.items()}
 
 
 def _runs(xs: list[float]) -> str:
@@ -378,11 +439,20 @@ def bench_signed(runs: int, steps: int, peer_cmd: str | None, cpus: set[int] | N
           f"(goal >= 0.9; pairs: {', '.join(f'{r:.2f}' for r in cr)})")
     print(f"    CPU per step, plant + peer, least of the runs (a loaded machine only adds): "
           f"unsigned {min(u):.0f} us, signed {min(s):.0f} us; ratio {min(u) / min(s):.2f}")
+    resent = {k: statistics.median(c["resent"] for c in cost[k]) for k in (False, True)}
+    print(f"    re-sent samples per run (median; a reply later than the timeout, or lost): "
+          f"unsigned {resent[False]:.0f}, signed {resent[True]:.0f} of {steps}")
     work, backend = signing_work_us()
     base = statistics.median(u)
     print(f"    signing work per step, in one process (sign + verify of a plant datagram and of "
           f"an actuator frame, min of 7 x 2000): {work:.1f} us ({backend} SHA-256); "
           f"unsigned / (unsigned + it) = {base / (base + work):.2f}")
+    core = sansio_lockstep_us()
+    (ua, up), (sa, sp) = core[False], core[True]
+    print(f"    the sans-IO cores in one process, lower quartile of a step: autopilot "
+          f"{ua:.1f} -> {sa:.1f} us signed, plant {up:.1f} -> {sp:.1f} us; signing adds "
+          f"{sa + sp - ua - up:.1f} us per step in the real code paths (the processes add the "
+          f"sockets, the loop, and caches gone cold while the other process ran)")
 
 
 def bench_jitter(seconds: float, cpus: set[int] | None = None) -> dict[str, float]:
