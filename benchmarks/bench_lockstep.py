@@ -27,8 +27,12 @@ and CPU time per step of both processes (the plant's final ``cpu_us/step``, the 
 ``cpu_us/datagram``, the built-in peer's thread time), each the median over the pairs of
 signed / unsigned (CPU: unsigned / signed, so that both read "goal >= 0.9"), and the least CPU
 per step of each (interference only adds to it). On a loaded machine the wall ratio is noise
-(pairs spread over 0.26..1.30 in one run); the CPU figures are the cost. Last, the signing work
-of one step measured in this process (least of 7 rounds): what signing adds, whatever the load.
+(pairs spread over 0.26..1.30 in one run); the CPU figures are the cost. Then the samples the
+plant re-sent per run, the signing work of one step measured in this process in a tight loop
+(least of 7 rounds), and the two sans-IO cores (``PlantServer``, ``AutopilotNode``) wired
+together in this process, unsigned and signed (lower quartile of a step's time on each side):
+what signing adds in the real code paths, whatever the load; the processes add to it the
+sockets, the loop and the caches that went cold while the other process ran.
 
 Medians of R runs, (a) and (b) interleaved so that a drifting machine biases neither; the
 ratio is the median of the per-pair ratios. ``--pin same`` puts both processes of each pair
