@@ -1,36 +1,116 @@
-"""The figures' line decimation (``gcs_tools.flight.figures.envelope``): every bucket's
-extremes kept in time order, gaps kept, short records untouched."""
+"""The figures (``gcs_tools.flight.figures``): the M4 line decimation keeps each pixel
+column's first, last, smallest and largest samples (gaps kept, short records untouched);
+the files show every panel, trace and legend of the run; the one reused figure draws each
+file as a fresh one would."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+from PIL import Image
 
-from gcs_tools.flight.figures import envelope
+from gcs_tools.flight import figures
+from gcs_tools.flight.figures import envelope, figure_specs, pixel_columns, render_figures
+from gcs_tools.flight.metrics import StepSpec
+from gcs_tools.flight.scenario import load_scenario
+from gcs_tools.flight.simulate import COLUMNS, DISTURBED_COLUMNS, SimulationResult
+
+REPO = Path(__file__).resolve().parents[1]
+N_300S = 30_001
+"""Samples of a 300 s flight at 100 Hz."""
 
 
-def test_envelope_keeps_each_runs_extremes_in_order() -> None:
+def _columns_of(t: np.ndarray) -> np.ndarray:
+    """The pixel columns of a panel of the figures (825 px wide, ~718 px of axes)."""
+    span = t[-1] - t[0]
+    t_lim = (t[0] - figures.X_MARGIN * span, t[-1] + figures.X_MARGIN * span)
+    return pixel_columns(t, t_lim, 93.5, 718.3)
+
+
+def test_envelope_keeps_each_pixel_columns_first_last_min_max() -> None:
     rng = np.random.default_rng(7)
-    t = np.arange(30_001) * 0.01
+    t = np.arange(N_300S) * 0.01
     y = np.cumsum(rng.normal(size=t.size))
     y[12_345] = 1e3  # a one-sample spike must survive
-    te, ye = envelope(t, y, buckets=1500)
-    k = -(-t.size // 1500)  # samples per run
-    runs = t.size // k
-    assert ye.size <= 2 * runs + t.size % k and np.all(np.diff(te) > 0)
-    assert ye.max() == 1e3 and ye.min() == y.min()
-    for b in range(0, runs, 97):  # each run's minimum and maximum are drawn
-        run = y[b * k:(b + 1) * k]
-        inside = ye[(te >= t[b * k]) & (te <= t[(b + 1) * k - 1])]
-        assert run.min() in inside and run.max() in inside
-    assert np.all(np.isin(ye, y)) and np.array_equal(te, t[np.isin(t, te)])
+    y[20_000:20_400] = np.nan  # a gap (a target before its first command) must stay one
+    column = _columns_of(t)
+    te, ye = envelope(t, y, column)
+    kept = np.searchsorted(t, te)
+    assert np.array_equal(t[kept], te) and np.all(np.diff(te) > 0)
+    assert np.array_equal(y[kept], ye, equal_nan=True)
+    columns = np.unique(column)
+    assert 600 < columns.size < 720 and ye.size <= 4 * columns.size < y.size
+    for c in columns:  # every pixel column: the same extremes, first and last sample
+        data, drawn = y[column == c], ye[column[kept] == c]
+        assert np.array_equal(drawn[[0, -1]], data[[0, -1]], equal_nan=True)
+        if np.isfinite(data).any():
+            assert np.nanmin(drawn) == np.nanmin(data) and np.nanmax(drawn) == np.nanmax(data)
+        else:
+            assert np.isnan(drawn).all()
+    assert np.nanmax(ye) == 1e3 and np.isnan(ye[(te > 200.05) & (te < 203.95)]).all()
 
 
 def test_envelope_keeps_gaps_and_short_records() -> None:
-    t = np.arange(10_000) * 0.01
+    t = np.arange(N_300S) * 0.01
     y = np.where(t < 50.0, np.nan, 2.0)  # a command target: NaN before its first command
-    te, ye = envelope(t, y, buckets=1000)
+    te, ye = envelope(t, y, _columns_of(t))
     assert np.isnan(ye[te < 49.9]).all() and (ye[te >= 50.0] == 2.0).all()
-    assert np.isnan(ye).any() and ye.size < y.size
-    short_t, short_y = np.arange(100.0), np.arange(100.0) ** 2
-    same_t, same_y = envelope(short_t, short_y, buckets=1000)
+    assert np.isnan(ye).any() and ye.size < y.size // 10
+    short_t, short_y = np.arange(2000) * 0.01, np.arange(2000.0) ** 2  # <= 4 per column
+    same_t, same_y = envelope(short_t, short_y, _columns_of(short_t))
     assert same_t is short_t and same_y is short_y
+
+
+def _result(disturbed: bool) -> SimulationResult:
+    """A 300 s record of random walks, with the altitude command of paper-altitude."""
+    rng = np.random.default_rng(3)
+    names = [c for c in COLUMNS if c != "mode"] + (list(DISTURBED_COLUMNS) if disturbed else [])
+    columns = {c: np.cumsum(rng.normal(size=N_300S)) for c in names}
+    columns["t_s"] = np.arange(N_300S) * 0.01
+    steps = [StepSpec(1, "altitude", 5.0, 4000.0, climb_rate_mps=20.0, previous=4500.0),
+             StepSpec(2, "roll", 100.0, 30.0)]
+    return SimulationResult(scenario=load_scenario(REPO / "scenarios/paper-altitude.yaml"),
+                            trim={}, columns=columns, modes=["AUTOPILOT"] * N_300S, wire={},
+                            applied=[], steps=steps)
+
+
+def test_figures_show_every_panel_and_legend() -> None:
+    specs = {s.file: s for s in figure_specs(_result(disturbed=False))}
+    assert list(specs) == ["attitude.png", "load_factor.png", "altitude.png", "airspeed.png",
+                           "surfaces.png"]
+    panels = {f: [(p.ylabel, [tr.label for tr in p.traces]) for p in s.panels]
+              for f, s in specs.items()}
+    assert panels["attitude.png"] == [("alpha [deg]", ["alpha", "alpha ref"]),
+                                      ("beta [deg]", ["beta", "beta ref"]),
+                                      ("roll [deg]", ["phi", "phi ref", "phi cmd"])]
+    assert panels["altitude.png"] == [("altitude [m]", ["H", "H ref", "H cmd"]),
+                                      ("climb rate [m/s]", ["H_dot", "H_dot ref", "H_dot cmd"])]
+    assert [p[0] for p in panels["surfaces.png"]] == [
+        "elevator [deg]", "aileron [deg]", "rudder [deg]", "throttle [-]"]
+    assert specs["altitude.png"].title == "paper-altitude: altitude"
+    ramp = specs["altitude.png"].panels[1].traces[2].y  # -20 m/s from 5 s to 30 s, then 0
+    t = specs["altitude.png"].t
+    assert np.isnan(ramp[t < 4.99]).all() and (ramp[(t > 5.0) & (t < 29.99)] == -20.0).all()
+    assert (ramp[t > 30.01] == 0.0).all()
+    wind = figure_specs(_result(disturbed=True))[-1]
+    assert wind.file == figures.WIND_FIGURE
+    assert [[tr.label for tr in p.traces] for p in wind.panels] == [
+        ["wind N", "wind E", "wind D"], ["H", "H ref", "H cmd"],
+        ["V", "V ref", "ground speed"], ["beta", "beta ref"]]
+
+
+def test_reused_figure_draws_each_file_as_a_fresh_one(tmp_path: Path) -> None:
+    specs = figure_specs(_result(disturbed=True))
+    written = render_figures(specs, tmp_path)
+    assert [p.name for p in written] == [s.file for s in specs] and len(written) == 6
+    for path, spec in zip(written, specs, strict=True):
+        with Image.open(path) as im:
+            rows = len(spec.panels)
+            assert im.format == "PNG" and im.size == (
+                825, round((figures.ROW_HEIGHT_IN * rows + 0.6) * figures.DPI))
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    render_figures([specs[1]], alone)  # load_factor, drawn after attitude in the set
+    with Image.open(written[1]) as a, Image.open(alone / specs[1].file) as b:
+        assert np.array_equal(np.asarray(a), np.asarray(b))
