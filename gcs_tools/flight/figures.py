@@ -6,20 +6,24 @@ plain description, :func:`figure_specs` (files, titles, panels, traces and their
 :func:`render_figures` draws the descriptions with matplotlib's object API on an Agg canvas
 (no pyplot, so no global figure state and no display needed).
 
-Made for speed on long records (a 300 s flight is 30,001 samples per line; the figures of
-one cost ~0.4 s of drawing against ~1 s before, see ``benchmarks/bench_figures.py``):
+Made for speed on long records (a 300 s flight is 30,001 samples per line):
 
 - one :class:`matplotlib.figure.Figure` with :data:`MAX_ROWS` stacked axes is laid out
-  again for each file (the unused axes hidden) instead of a new figure per file: half of
-  matplotlib's drawing time was making the axes and their tick artists, and this makes them
-  once per axes rather than once per panel;
+  again for each file (the unused axes hidden) instead of a new figure per file: making the
+  axes and their tick artists was about half of matplotlib's work (profiled), and this makes
+  them once per axes (4) rather than once per panel (13);
 - the layout is fixed in inches (matplotlib's constrained layout measures every tick label
-  of every axes once more before drawing);
+  of every axes once more before drawing), and so are the axis labels' offsets (its
+  automatic label placement measures every tick label a second time at each draw);
 - each line is drawn through :func:`envelope`, the M4 aggregation of Jugel et al., "M4: A
   Visualization-Oriented Time Series Data Aggregation", PVLDB 7(10), 2014: per pixel column
   of the plot, the first, last, smallest and largest samples, at most four points per column
   for a line that rasterizes like the full one (its peaks and gaps included);
 - the PNGs are written with zlib level 1 (:data:`PNG_COMPRESS_LEVEL`).
+
+The figure step of a 300 s flight (``benchmarks/bench_figures.py``) is then matplotlib's
+import (~1.8 G instructions, fixed) plus :func:`write_figures` (~3.1 G, against ~4.3 G for
+the previous figure-per-file code; counted with ``valgrind --tool=cachegrind``).
 """
 
 from __future__ import annotations
@@ -44,8 +48,8 @@ _MARGINS_IN = {"left": 0.85, "right": 0.12, "bottom": 0.5, "top": 0.35, "gap": 0
 """Fixed margins [in]: room for the y labels and tick labels, the x label, the title and the
 gap between stacked axes (their tick labels are shared with the bottom one)."""
 _YLABEL_IN = 0.55
-"""Right edge of the (vertical) y labels left of the axes [in]: clear of tick labels up to
-~7 characters wide."""
+"""Right edge of the (vertical) y labels left of the axes [in]: clear of 8 pt tick labels up
+to ~8 characters wide (the widest of the paper scenarios' figures, "-0.25", is 5)."""
 _XLABEL_IN = 0.264
 """Top of the x label below the axes [in]: under the tick labels, where matplotlib put it."""
 MAX_ROWS = 4
@@ -54,8 +58,8 @@ X_MARGIN = 0.05
 """Room left and right of the time range, as a fraction of it (matplotlib's default
 ``axes.xmargin``, set explicitly so the pixel columns of :func:`envelope` are known)."""
 PNG_COMPRESS_LEVEL = 1
-"""zlib level of the PNGs: a third of the default level's (6) encoding time for files
-~15 % larger."""
+"""zlib level of the PNGs: ~0.7x the encoding time of the default level (6) for files ~17 %
+larger (~80 kB)."""
 WIND_FIGURE = "wind.png"
 """The extra figure of a run with a ``disturbances:`` or ``uncertainty:`` section."""
 
