@@ -22,7 +22,7 @@ Made for speed on long records (a 300 s flight is 30,001 samples per line):
 - the PNGs are written with zlib level 1 (:data:`PNG_COMPRESS_LEVEL`).
 
 The figure step of a 300 s flight (``benchmarks/bench_figures.py``) is then matplotlib's
-import (~1.8 G instructions, fixed) plus :func:`write_figures` (~3.1 G, against ~4.3 G for
+import (~1.8 G instructions, fixed) plus :func:`write_figures` (2.8-3.1 G, against 4.3 G for
 the previous figure-per-file code; counted with ``valgrind --tool=cachegrind``).
 """
 
