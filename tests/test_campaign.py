@@ -137,6 +137,24 @@ def test_resolved_scenario_file_is_the_run(tmp_path: Path) -> None:
         assert load_scenario(path).uncertainty.Cm == r.params["uncertainty.Cm"]  # exact float
 
 
+def test_scenario_text_is_safe_dumps_whatever_the_emitter() -> None:
+    """libyaml's emitter (when PyYAML has it) writes the text of the pure-Python one."""
+    import yaml
+
+    from gcs_tools.campaign.sampling import safe_dumper, scenario_yaml
+
+    specs = [*sorted(CAMPAIGNS.glob("*.yaml")),
+             CAMPAIGNS.parent / "benchmarks" / "campaigns" / "scale-1000x60s.yaml"]
+    for p in specs:
+        c = load_campaign(p)
+        for k in range(0, c.spec.runs, max(1, c.spec.runs // 16)):
+            r = resolve_run(c, k)
+            text = scenario_yaml(c, r)
+            assert text.endswith(yaml.safe_dump(r.document, sort_keys=False,
+                                                default_flow_style=None, width=100))
+    assert safe_dumper() is (yaml.CSafeDumper if yaml.__with_libyaml__ else yaml.SafeDumper)
+
+
 def test_a_sample_outside_the_bounds_is_a_failed_run_not_a_refused_spec() -> None:
     c = parse_campaign(spec(runs=64, vary={"uncertainty.mass": {"normal": [1.0, 1.0]}}))
     why = [check_resolution(resolve_run(c, k)) for k in range(64)]

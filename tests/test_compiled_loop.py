@@ -244,3 +244,19 @@ def test_still_air_wind_columns_are_fill_wind_columns() -> None:
         sim.fill_wind_columns(ref[j], states[j], np.zeros(3))
     assert same_floats(got, ref)
     assert isinstance(kn.ground_velocity_matches_numpy(), bool)
+    assert isinstance(kn.course_matches_python(), bool)
+
+
+def test_compiled_course_is_math_atan2() -> None:
+    """The compiled course (CPython's atan2 special cases, then the C library's) is
+    ``math.atan2(v_e, v_n) * RAD_TO_DEG`` on ordinary, zero, tiny, huge and non-finite
+    velocities, signs included."""
+    import math
+
+    specials = [0.0, -0.0, 3.0, -3.0, 1e-310, -1e300, math.inf, -math.inf, math.nan]
+    v = np.array([[a, b] for a in specials for b in specials])
+    got = kn.ground_course_deg(v)
+    for k, (a, b) in enumerate(v.tolist()):
+        want = math.atan2(b, a) * kn.RAD_TO_DEG
+        assert same_floats(np.array([got[k]]), np.array([want])), (a, b)
+    assert kn.course_matches_python()

@@ -170,6 +170,15 @@ def batches(items: list[Any], workers: int, batch_runs: int | None) -> list[list
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
+def numba_threads_per_worker(workers: int) -> int:
+    """Threads of the batch kernel's parallel loop in each of ``workers`` local worker
+    processes: this machine's cores shared out (numba's default, all the cores in every
+    worker, would run workers x cores threads on the cores; each worker also runs its
+    command handlers and metrics in Python between the parallel calls, so one process per
+    core keeps both cores busy)."""
+    return max(1, (os.cpu_count() or 1) // max(workers, 1))
+
+
 def _client(cfg: EngineConfig) -> tuple[Any, Any]:
     """A connected ``distributed.Client`` and the LocalCluster it owns (or None)."""
     import logging
@@ -183,22 +192,71 @@ def _client(cfg: EngineConfig) -> tuple[Any, Any]:
     n = cfg.workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                           silence_logs=logging.CRITICAL)
+                           silence_logs=logging.CRITICAL,
+                           env={"NUMBA_NUM_THREADS": str(numba_threads_per_worker(n))})
     return Client(cluster), cluster
 
 
+class ClusterStart:
+    """The cluster started (or connected to) in a thread, so that the workers come up while
+    this process resolves the runs (one core would otherwise wait for the other);
+    :meth:`get` waits for it, :meth:`close` stops what was not handed over."""
+
+    def __init__(self, cfg: EngineConfig) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._t0 = time.perf_counter()
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="campaign-cluster")
+        self._future = self._pool.submit(self._start, cfg)
+        self._taken = False
+
+    def _start(self, cfg: EngineConfig) -> tuple[Any, Any, float]:
+        client, cluster = _client(cfg)
+        return client, cluster, time.perf_counter() - self._t0
+
+    def get(self) -> tuple[Any, Any, float]:
+        """``(client, cluster or None, set-up wall time [s])``; the caller closes them."""
+        self._taken = True
+        try:
+            return self._future.result()
+        finally:
+            self._pool.shutdown(wait=False)
+
+    def close(self) -> None:
+        """Close the cluster if :meth:`get` never handed it over (nothing to fly, Ctrl-C)."""
+        if self._taken:
+            return
+        self._taken = True
+        try:
+            client, cluster, _ = self._future.result()
+        except Exception:  # noqa: BLE001 - it never came up: nothing to close
+            return
+        finally:
+            self._pool.shutdown(wait=False)
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def run_engine(items: list[tuple[int, dict[str, Any]]], runs_dir: Path, cfg: EngineConfig,
-               on_record: Callable[[dict[str, Any]], None] | None = None) -> EngineOutcome:
-    """Fly ``(run, document)`` items on the cluster, writing each record as it comes."""
+               on_record: Callable[[dict[str, Any]], None] | None = None,
+               started: ClusterStart | None = None,
+               while_flying: Callable[[], None] | None = None) -> EngineOutcome:
+    """Fly ``(run, document)`` items on the cluster (``started``'s, or one started here),
+    writing each record as it comes; ``while_flying()`` runs here once the tasks are sent
+    (this process's own work, done while the workers fly)."""
     t0 = time.perf_counter()
-    client, cluster = _client(cfg)
+    if started is not None:
+        client, cluster, setup_s = started.get()
+    else:
+        client, cluster = _client(cfg)
+        setup_s = time.perf_counter() - t0
     lost: list[str] = []
     flown = 0
     interrupted = False
     futures: list[Any] = []
     try:
         n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
-        setup_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         from distributed import as_completed
 
@@ -207,6 +265,8 @@ def run_engine(items: list[tuple[int, dict[str, Any]]], runs_dir: Path, cfg: Eng
                                  key=f"runs-{b[0][0]}-{b[-1][0]}-{token}")
                    for b in batches(items, n_workers, cfg.batch_runs)]
         try:
+            if while_flying is not None:
+                while_flying()
             for fut in as_completed(futures):
                 try:
                     records = fut.result()

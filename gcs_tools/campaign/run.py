@@ -1,8 +1,9 @@
 """``f16-gcs campaign SPEC.yaml --out DIR``: resolve, fly, judge, write.
 
-``DIR/runs/K/scenario.yaml`` (every run, written first), ``DIR/runs/K/record.json`` (each
-finished run: its metrics or its error), ``DIR/runs.parquet``, ``DIR/summary.json`` and
-``DIR/plots/*.png`` (:mod:`gcs_tools.campaign.results`, :mod:`gcs_tools.campaign.plots`).
+``DIR/runs/K/scenario.yaml`` (every run, written while the first batches fly),
+``DIR/runs/K/record.json`` (each finished run: its metrics or its error),
+``DIR/runs.parquet``, ``DIR/summary.json`` and ``DIR/plots/*.png``
+(:mod:`gcs_tools.campaign.results`, :mod:`gcs_tools.campaign.plots`).
 The table and the summary are rebuilt from the records at the end of every invocation, also
 after Ctrl-C (what finished) and with ``--resume`` (the records already there are kept and
 their runs not flown again). Without ``--resume`` earlier records in DIR are removed first.
@@ -25,6 +26,7 @@ from typing import Any
 
 from gcs_tools.campaign.engine import (
     RECORD_NAME,
+    ClusterStart,
     EngineConfig,
     Progress,
     document_digest,
@@ -64,10 +66,20 @@ def run_campaign(campaign: Campaign, out: Path, cfg: EngineConfig, resume: bool 
     """The whole campaign (module docstring)."""
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
+    # a fresh campaign flies every run: its workers come up while the runs are resolved
+    started = None if resume else ClusterStart(cfg)
+    try:
+        return _run_campaign(campaign, out, cfg, resume, figures, say, t0, started)
+    finally:
+        if started is not None:
+            started.close()  # not handed over (nothing to fly, Ctrl-C): stopped here
+
+
+def _run_campaign(campaign: Campaign, out: Path, cfg: EngineConfig, resume: bool,
+                  figures: bool, say: Any, t0: float, started: ClusterStart | None
+                  ) -> CampaignOutcome:
     runs_dir = out / "runs"
     specs = resolve_runs(campaign)
-    for r in specs:
-        write_scenario(campaign, r, runs_dir)
     if not resume:
         _clear_records(runs_dir, campaign.spec.runs)
     digests = [document_digest(r.document) for r in specs]
@@ -81,6 +93,10 @@ def run_campaign(campaign: Campaign, out: Path, cfg: EngineConfig, resume: bool 
             records[r.run] = rec
     todo = pending(((r.run, r.document) for r in specs), set(records))
     resolve_s = time.perf_counter() - t0
+
+    def write_scenarios() -> None:
+        for r in specs:
+            write_scenario(campaign, r, runs_dir)
 
     def passed_of(rec: dict[str, Any]) -> bool:
         if rec.get("error") is not None:
@@ -102,7 +118,9 @@ def run_campaign(campaign: Campaign, out: Path, cfg: EngineConfig, resume: bool 
         if todo:
             if say is not None:
                 say(f"{len(todo)} runs to fly ({len(records)} finished before)")
-            outcome = run_engine(todo, runs_dir, cfg, on_record)
+            outcome = run_engine(todo, runs_dir, cfg, on_record, started, write_scenarios)
+        else:
+            write_scenarios()
     except KeyboardInterrupt:  # while the cluster started or stopped
         outcome = None
         interrupted = True

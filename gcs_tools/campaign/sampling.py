@@ -129,8 +129,17 @@ def scenario_yaml(campaign: Campaign, run: RunSpec) -> str:
     head = (f"# run {run.run} of campaign {campaign.spec.name} ({campaign.source}): "
             f"`f16-gcs simulate` on this file flies the run exactly\n")
     params = "".join(f"#   {k} = {v!r}\n" for k, v in run.params.items())
-    return head + params + yaml.safe_dump(run.document, sort_keys=False,
-                                          default_flow_style=None, width=100)
+    return head + params + yaml.dump(run.document, Dumper=safe_dumper(), sort_keys=False,
+                                     default_flow_style=None, width=100)
+
+
+def safe_dumper() -> Any:
+    """``yaml.safe_dump``'s dumper with libyaml's emitter when PyYAML has it
+    (``CSafeDumper``: the same representer, the same text, ~4x faster; a test holds the
+    two texts equal), else the pure-Python ``SafeDumper``."""
+    import yaml
+
+    return yaml.CSafeDumper if yaml.__with_libyaml__ else yaml.SafeDumper
 
 
 def write_scenario(campaign: Campaign, run: RunSpec, runs_dir: Path) -> Path:

@@ -77,7 +77,6 @@ from sitl.plant import (
     Y_VT,
     plant_advance_in_place_k1,
     plant_loads,
-    plant_outputs,
     plant_outputs_from_loads,
     plant_xdot_from_loads,
 )
@@ -332,19 +331,22 @@ def _observe(k, period_usec, x, u, params, y, w, nav):
 @nb.njit(cache=True)
 def _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v_out):
     """:func:`_observe` with the plant environment ``env`` (``kernel_env``): the plant
-    under ``PlantEnvironment.inputs``, the frame through the sensor channel (pending)."""
+    under ``PlantEnvironment.inputs``, the frame through the sensor channel (pending);
+    ``(ok, loads)`` (``plant_loads`` at ``x`` under those inputs: ``kernel_env.env_advance``
+    may start from them)."""
     ke.env_inputs(env, u, ext)
-    y[:] = plant_outputs(x, ext, params)
+    loads = plant_loads(x, ext, params)
+    plant_outputs_from_loads(x, params, loads, y)
     if _diverged(x, y):
-        return False
+        return False, loads
     v = frame_values_of(x, ext, y)
     if env[ke.H_SENS] != 0.0:
         ke.env_sensors(env, v, v_out)
         v = v_out
     if not wire_of_values(v, w):
-        return False
+        return False, loads
     decode_nav(k * period_usec, w, nav)
-    return True
+    return True, loads
 
 
 @nb.njit(cache=True)
@@ -420,11 +422,16 @@ def _fly_rows(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, pa
     u_next = np.empty(4)
     rk4_work = np.empty((5, x.size))  # the RK4's work vectors: nothing allocated per row
     period = clock[3]
-    loads = plant_loads(x, u, params)  # row k's, when the last call observed it
+    if has_env:  # row k's loads, when the last call observed it
+        ke.env_inputs(env, u, ext)
+        loads = plant_loads(x, ext, params)
+    else:
+        loads = plant_loads(x, u, params)
     while k < n_rows:
         if not observed:
             if has_env:
-                ok = _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v_out)
+                ok, loads = _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext,
+                                         v_out)
             else:
                 ok, loads = _observe(k, period_usec, x, u, params, y, w, nav)
             if not ok:
@@ -456,7 +463,8 @@ def _fly_rows(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, pa
             if not has_env:
                 plant_xdot_from_loads(x, u, params, loads, rk4_work[0])
                 plant_advance_in_place_k1(x, u, plant_dt, plant_steps, params, rk4_work)
-            elif not ke.env_advance(env, x, u, params, plant_steps, ext, noise_row, out6):
+            elif not ke.env_advance(env, x, u, params, plant_steps, ext, noise_row, out6,
+                                    rk4_work, loads):
                 return k + 1, ENV_ERROR
         k += 1
     return k, FINISHED
@@ -477,6 +485,55 @@ def ground_velocity_ne(states):
         for i in range(2):
             out[k, i] = _fma(d[3 * i + 2], x[5], _fma(d[3 * i], x[3], d[3 * i + 1] * x[4]))
     return out
+
+
+@nb.njit(cache=True)
+def py_atan2(y, x):
+    """CPython's ``math.atan2(y, x)`` (``m_atan2`` in Modules/mathmodule.c): its special
+    cases of NaN, infinities and zero ``y`` (C99 Annex F.9.1.4), then the C library's
+    ``atan2``, the function numba's ``math.atan2`` calls."""
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if math.isinf(y):
+        if math.isinf(x):
+            if math.copysign(1.0, x) == 1.0:
+                return math.copysign(0.25 * math.pi, y)  # atan2(+-inf, +inf) == +-pi/4
+            return math.copysign(0.75 * math.pi, y)  # atan2(+-inf, -inf) == +-pi*3/4
+        return math.copysign(0.5 * math.pi, y)  # atan2(+-inf, x) == +-pi/2 for finite x
+    if math.isinf(x) or y == 0.0:
+        if math.copysign(1.0, x) == 1.0:
+            return math.copysign(0.0, y)  # atan2(+-y, +inf) = atan2(+-0, +x) = +-0
+        return math.copysign(math.pi, y)  # atan2(+-y, -inf) = atan2(+-0., -x) = +-pi
+    return math.atan2(y, x)
+
+
+@nb.njit(cache=True)
+def ground_course_deg(v_ne):
+    """``math.atan2(v_e, v_n) * RAD_TO_DEG`` per row of ground velocities ``v_ne``
+    (:func:`ground_velocity_ne`): ``fill_wind_columns``' course column."""
+    out = np.empty(v_ne.shape[0])
+    for k in range(v_ne.shape[0]):
+        out[k] = py_atan2(v_ne[k, 1], v_ne[k, 0]) * RAD_TO_DEG
+    return out
+
+
+@cache
+def course_matches_python() -> bool:
+    """True when :func:`ground_course_deg` is ``math.atan2(b, a) * RAD_TO_DEG`` bit for bit
+    here (random velocities over many scales, zeros of both signs, infinities, NaN); else
+    the course column is computed in Python."""
+    rng = np.random.default_rng(20261217)
+    v = rng.normal(size=(4000, 2)) * 10.0 ** rng.uniform(-300, 300, size=(4000, 1))
+    specials = [0.0, -0.0, 1.0, -1.0, math.inf, -math.inf, math.nan, 5e-324, -5e-324]
+    v = np.concatenate([v, [[a, b] for a in specials for b in specials]])
+    got = ground_course_deg(v)
+    for k, (a, b) in enumerate(v.tolist()):
+        want = math.atan2(b, a) * RAD_TO_DEG
+        g = float(got[k])
+        if not (g == want and math.copysign(1.0, g) == math.copysign(1.0, want)
+                or (math.isnan(g) and math.isnan(want))):
+            return False
+    return True
 
 
 @cache
@@ -512,12 +569,17 @@ def fill_still_air_wind_columns(data: np.ndarray, states: np.ndarray,
             sim.fill_wind_columns(data[j], states[j], winds[j])
         return
     col = sim._COL
-    v = ground_velocity_ne(states).tolist()
+    v_ne = ground_velocity_ne(states)
     data[:, col["wind_n_mps"]] = winds[:, 0]
     data[:, col["wind_e_mps"]] = winds[:, 1]
     data[:, col["wind_d_mps"]] = winds[:, 2]
-    data[:, col["ground_speed_mps"]] = [math.hypot(a, b) for a, b in v]
-    data[:, col["course_deg"]] = [math.atan2(b, a) * RAD_TO_DEG for a, b in v]
+    # CPython's hypot (its own correctly rounded algorithm, not the C library's) over lists
+    data[:, col["ground_speed_mps"]] = list(map(math.hypot, v_ne[:, 0].tolist(),
+                                                v_ne[:, 1].tolist()))
+    if course_matches_python():
+        data[:, col["course_deg"]] = ground_course_deg(v_ne)
+    else:
+        data[:, col["course_deg"]] = [math.atan2(b, a) * RAD_TO_DEG for a, b in v_ne.tolist()]
     data[:, col["north_m"]] = states[:, 0]
     data[:, col["east_m"]] = states[:, 1]
 
@@ -602,7 +664,10 @@ class CompiledFleet:
         self.row0 = np.concatenate([[0], np.cumsum(self.n_rows)]).astype(np.int64)
         srows = np.array([f.n_rows if f.scenario.disturbed else 0 for f in self.flights])
         self.srow0 = np.concatenate([[0], np.cumsum(srows)]).astype(np.int64)
-        self.data, self.wire = new_record(int(self.row0[-1]))
+        if n == 1:  # one flight (simulate): its own record, allocated empty already
+            self.data, self.wire = self.flights[0].data, self.flights[0].wire
+        else:
+            self.data, self.wire = new_record(int(self.row0[-1]))
         self.states = np.full((int(self.srow0[-1]), N_STATE + 3), math.nan)  # + the wind
         for i, f in enumerate(self.flights):
             r0, r1 = self.row0[i], self.row0[i + 1]

@@ -247,19 +247,30 @@ def _apply_faults(env, params, t_s):
 
 
 @nb.njit(cache=True)
-def env_advance(env, x, u, params, n_steps, ext, noise_row, out6):
+def env_advance(env, x, u, params, n_steps, ext, noise_row, out6, work, loads):
     """``PlantEnvironment.advance(x, u, n_steps)`` in place on ``x`` (the sky's airspeed:
     :func:`true_airspeed`); False where the turbulence raises (``x`` is then part-way: the
-    flight ends with that error)."""
+    flight ends with that error). ``work``: the in-place RK4's five work rows; ``loads``:
+    ``plant_loads(x, ext', params)`` of the caller's observation of ``x`` (``ext'`` its
+    inputs). ``plant_advance(x, ext, dt, 1, params)``'s first derivative starts from those
+    loads when nothing they depend on changed since: no sky (the wind in ``ext`` is the
+    one observed) and no fault applied before the step (``params`` the same); the controls
+    do not enter the loads (``sitl.plant.plant_loads``). The same state comes out bit for
+    bit (``sitl.integrate.make_rk4_in_place``: the same RK4, one derivative fewer)."""
     dt = env[H_DT]
-    for _ in range(n_steps):
+    for i in range(n_steps):
+        faults_before = env[S_NEXT_FAULT]
         _apply_faults(env, params, env[S_STEPS] * dt)
         if env[H_SKY] != 0.0:
             env_inputs(env, u, ext)
             if not sky_step(env, -x[2], true_airspeed(x, ext), x, noise_row, out6):
                 return False
         env_inputs(env, u, ext)
-        x[:] = pl.plant_advance(x, ext, dt, 1, params)
+        if i == 0 and env[H_SKY] == 0.0 and env[S_NEXT_FAULT] == faults_before:
+            pl.plant_xdot_from_loads(x, ext, params, loads, work[0])
+            pl.plant_advance_in_place_k1(x, ext, dt, 1, params, work)
+        else:
+            pl.plant_advance_in_place(x, ext, dt, 1, params, work)
         env[S_STEPS] += 1.0
     return True
 
