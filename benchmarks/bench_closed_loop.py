@@ -66,9 +66,9 @@ for i, (jx, dv, p) in zip(range(n), itertools.cycle(grid)):
                    trim=dict(docs[p]["trim"], airspeed_mps=docs[p]["trim"]["airspeed_mps"] + dv)))
     scenarios.append(parse_scenario(ds[-1]))
 fly_many(scenarios[:2])  # warm: numba cache, imports, threads
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 results = fly_many(scenarios)
-wall = time.perf_counter() - t0
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 steps = sum(r.rows for r in results if isinstance(r, SimulationResult))
 ok = sum(isinstance(r, SimulationResult) and r.completed for r in results)
 short_s = min(seconds, 10.0)
@@ -78,7 +78,7 @@ short = parse_scenario(dict(ds[min(1, n - 1)], duration_s=short_s,
 t0 = time.perf_counter()
 rows = simulate_python(short).rows
 py_rate = rows / (time.perf_counter() - t0)
-print(f"{n} {ok} {steps} {wall} {py_rate}")
+print(f"{n} {ok} {steps} {wall} {py_rate} {cpu}")
 """
 
 
@@ -197,12 +197,13 @@ def batch(n: int, seconds: float, threads: int) -> None:
     line = subprocess.run([sys.executable, "-c", BATCH, str(n), str(seconds),
                            str(HERE.parent)], check=True, capture_output=True, text=True,
                           env=env).stdout.split()
-    runs, ok, steps, wall, py_rate = int(line[0]), int(line[1]), int(line[2]), *map(
+    runs, ok, steps, wall, py_rate, cpu = int(line[0]), int(line[1]), int(line[2]), *map(
         float, line[3:])
     rate = steps / wall
     print(f"batch fly_many: {runs} aircraft x {seconds:g} s ({ok} completed), {threads} "
           f"threads: {steps} control steps in {wall:.2f} s = {rate:,.0f} steps/s "
-          f"(goal >= 100,000)")
+          f"(goal >= 100,000); CPU {cpu:.2f} s = {cpu / steps * 1e6:.1f} us per step "
+          f"(all threads; {threads} cores flat out: {threads * steps / cpu:,.0f} steps/s)")
     print(f"Python loop (simulate_python), one flight: {py_rate:,.0f} steps/s; batch / Python "
           f"= {rate / py_rate:.1f}")
 
