@@ -202,8 +202,8 @@ def batch(n: int, seconds: float, threads: int) -> None:
     rate = steps / wall
     print(f"batch fly_many: {runs} aircraft x {seconds:g} s ({ok} completed), {threads} "
           f"threads: {steps} control steps in {wall:.2f} s = {rate:,.0f} steps/s "
-          f"(goal >= 100,000); CPU {cpu:.2f} s = {cpu / steps * 1e6:.1f} us per step "
-          f"(all threads; {threads} cores flat out: {threads * steps / cpu:,.0f} steps/s)")
+          f"(goal >= 100,000); CPU {cpu:.2f} s (all threads) = {cpu / steps * 1e6:.1f} us "
+          f"per step (a loaded machine stretches the wall time, much less the CPU time)")
     print(f"Python loop (simulate_python), one flight: {py_rate:,.0f} steps/s; batch / Python "
           f"= {rate / py_rate:.1f}")
 
