@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean system-deps
+.PHONY: demo test lint bench clean system-deps aot
 
 # Debian packages: the Vulkan CPU driver lets the Rerun viewer render recordings to PNG
 # headlessly (f16-gcs snapshot); docker-compose validates docker/compose.yaml in the tests
@@ -29,10 +29,15 @@ system-deps:
 	  else echo "note: install $(APT_PACKAGES) for headless snapshots (needs root)"; fi; \
 	fi
 
-demo: $(STAMP) system-deps
+# The ahead-of-time build of the single-flight path (gcs_tools/flight/aot): ~1-2 min with gcc,
+# a no-op when current; without a C compiler simulate keeps numba's JIT path (same results).
+aot: $(STAMP)
+	$(BIN)/python -m gcs_tools.flight.aot.build || echo "warning: no ahead-of-time build (simulate uses numba's JIT)"
+
+demo: $(STAMP) system-deps aot
 	$(BIN)/python -m gcs_tools.flight.demo --out out/demo
 
-test: $(STAMP) system-deps
+test: $(STAMP) system-deps aot
 	$(BIN)/ruff check sitl autopilot gcs_tools tests benchmarks
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q

@@ -25,6 +25,7 @@ turns ``uint64`` mixed with ``int64`` into ``float64``).
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -356,7 +357,19 @@ def csv_text(values: np.ndarray, text_col: int, texts: list[str]) -> bytes:
     as ``repr``, with the strings ``texts`` (one per row, no comma/quote/newline) as a column
     before numeric column ``text_col`` (``values.shape[1]``: last): byte for byte
     ``csv.writer``'s ``\\n``-terminated rows of ``[*floats[:text_col], text, *floats[text_col:]]``.
+    :func:`csv_rows` from the ahead-of-time build when there is a current one
+    (:mod:`gcs_tools.flight.aot`), else numba's dispatcher.
     """
+    from gcs_tools.flight.aot import loader
+
+    args = csv_rows_arguments(values, text_col, texts)
+    built = loader.compiled("csv_rows")
+    n = (csv_rows if built is None else built.csv_rows)(*args)
+    return args[-1][:n].tobytes()
+
+
+def csv_rows_arguments(values: np.ndarray, text_col: int, texts: list[str]) -> tuple[Any, ...]:
+    """The arguments of :func:`csv_rows` for :func:`csv_text` (the output buffer last)."""
     values = np.ascontiguousarray(values, dtype=np.float64)
     rows, cols = values.shape
     if len(texts) != rows or not 0 <= text_col <= cols:
@@ -374,5 +387,4 @@ def csv_text(values: np.ndarray, text_col: int, texts: list[str]) -> bytes:
     longest = max((len(e) for e in encoded), default=0)
     out = np.empty(rows * ((MAX_REPR_BYTES + 1) * cols + longest + 2) + 1, dtype=np.uint8)
     inv, fwd = pow5_tables()
-    n = csv_rows(values.view(np.uint64), text_col, codes, blob, starts, inv, fwd, out)
-    return out[:n].tobytes()
+    return values.view(np.uint64), text_col, codes, blob, starts, inv, fwd, out

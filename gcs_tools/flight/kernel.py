@@ -575,6 +575,16 @@ def fly_batch(which, ks, k_ends, n_rows, observed, row0, srow0, period_usec, pla
         status[i] = st
 
 
+def single_flight_entry() -> Any:
+    """:func:`fly_segment`, from the ahead-of-time build when there is a current one
+    (:mod:`gcs_tools.flight.aot`: the same machine code's arithmetic, no numba cache to load),
+    else numba's dispatcher."""
+    from gcs_tools.flight.aot import loader
+
+    built = loader.compiled("fly_segment")
+    return fly_segment if built is None else built.fly_segment
+
+
 class CompiledFleet:
     """N ``gcs_tools.flight.simulate.Flight`` s (the house plant, with or without an active
     environment that ``kernel_env.compilable`` accepts) flown together: one :func:`fly_batch`
@@ -676,8 +686,9 @@ class CompiledFleet:
         self.errors[i] = error
         self.done[i] = True
 
-    def _call(self, which: np.ndarray, k_ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n = len(self.flights)
+    def stage_law(self) -> None:
+        """The flights' states, clocks and law inputs into the kernel's arrays (before a
+        call): each core's :meth:`~autopilot.core.AutopilotCore.compiled_state`."""
         P, coef, ac, eng, mems, tgts = [], [], [], [], [], []
         for i, f in enumerate(self.flights):
             if self.done[i]:
@@ -699,21 +710,17 @@ class CompiledFleet:
             mems.append(None if st is None else st.memory)
             tgts.append(None if st is None else st.targets)
         self._law = tuple(_stack(a) for a in (P, coef, ac, eng, mems, tgts))
+
+    def _call(self, which: np.ndarray, k_ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.flights)
+        self.stage_law()
         P2, coef2, ac2, eng2, mems2, tgts2 = self._law
         k_stop = np.zeros(n, dtype=np.int64)
         status = np.zeros(n, dtype=np.int64)
         cols, diag_cols, diag_idx, diag_scale = self.maps
         if which.size == 1:  # one aircraft: no parallel region (its idle thread would spin)
             i = int(which[0])
-            r0, r1, s0, s1 = (int(v) for v in (self.row0[i], self.row0[i + 1],
-                                               self.srow0[i], self.srow0[i + 1]))
-            k_stop[i], status[i] = fly_segment(
-                self.ks[i], k_ends[i], self.n_rows[i], bool(self.observed[i] != 0),
-                self.period_usec, self.plant_dt_s, self.plant_steps, self.params[i],
-                self.xs[i], self.us[i], P2[i], coef2[i], ac2[i], eng2[i], mems2[i], tgts2[i],
-                self.clocks[i], self.ys[i], self.navs[i], self.last_navs[i], self.outs[i],
-                self.data[r0:r1], self.wire[r0:r1], self.states[s0:s1], cols, diag_cols,
-                diag_idx, diag_scale, self.envs[self.env0[i]:self.env0[i + 1]])
+            k_stop[i], status[i] = single_flight_entry()(*self.segment_args(i, int(k_ends[i])))
             return k_stop, status
         # numba's default schedule (one block of aircraft per thread): measured faster here
         # than handing them out one at a time (set_parallel_chunksize(1))
@@ -724,6 +731,22 @@ class CompiledFleet:
                   self.wire, self.states, cols, diag_cols, diag_idx, diag_scale, self.envs,
                   self.env0, k_stop, status)
         return k_stop, status
+
+    def segment_args(self, i: int, k_end: int) -> tuple[Any, ...]:
+        """The arguments of :func:`fly_segment` for aircraft ``i`` up to row ``k_end`` (after
+        :meth:`_call` stacked the law inputs); their numba types are the signature of the
+        ahead-of-time build (``gcs_tools.flight.aot.build``)."""
+        P2, coef2, ac2, eng2, mems2, tgts2 = self._law
+        cols, diag_cols, diag_idx, diag_scale = self.maps
+        r0, r1, s0, s1 = (int(v) for v in (self.row0[i], self.row0[i + 1],
+                                           self.srow0[i], self.srow0[i + 1]))
+        return (int(self.ks[i]), k_end, int(self.n_rows[i]), bool(self.observed[i] != 0),
+                int(self.period_usec), float(self.plant_dt_s), int(self.plant_steps),
+                self.params[i], self.xs[i], self.us[i], P2[i], coef2[i], ac2[i], eng2[i],
+                mems2[i], tgts2[i], self.clocks[i], self.ys[i], self.navs[i],
+                self.last_navs[i], self.outs[i], self.data[r0:r1], self.wire[r0:r1],
+                self.states[s0:s1], cols, diag_cols, diag_idx, diag_scale,
+                self.envs[self.env0[i]:self.env0[i + 1]])
 
     def _continue(self, i: int, k_stop: int, status: int, bar: Any) -> None:
         """Hand aircraft ``i``'s rows back to its Flight, then Python's part of the row."""
