@@ -16,7 +16,7 @@ Typical use::
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 
@@ -167,6 +167,26 @@ def _finite_nav(a):
 
 
 @dataclass(frozen=True)
+class LawKernels:
+    """The compiled functions the core calls: numba's dispatchers by default
+    (:data:`NUMBA_KERNELS`); an ahead-of-time build of the same functions may stand in
+    (``gcs_tools.flight.aot``: no numba set-up in a process that only flies)."""
+
+    reset_memory: Callable[..., np.ndarray]
+    """``law.reset_memory``."""
+    enter_mode: Callable[..., np.ndarray]
+    """``law.enter_mode``."""
+    control_step: Callable[..., tuple[np.ndarray, np.ndarray]]
+    """``law.control_step``."""
+    finite_nav: Callable[[np.ndarray], bool]
+    """True when every entry of a nav vector is finite."""
+
+
+NUMBA_KERNELS = LawKernels(law.reset_memory, law.enter_mode, law.control_step, _finite_nav)
+"""The default :class:`LawKernels`."""
+
+
+@dataclass(frozen=True)
 class CompiledState:
     """A core's law inputs and step clock for a compiled loop
     (:meth:`AutopilotCore.compiled_state`)."""
@@ -203,7 +223,9 @@ def diagnostic_output_index(name: str) -> int:
 class AutopilotCore:
     """The autopilot's state machine around the compiled control step (sans-IO)."""
 
-    def __init__(self, params: ControlParams, constants: AircraftConstants | None = None):
+    def __init__(self, params: ControlParams, constants: AircraftConstants | None = None,
+                 kernels: LawKernels = NUMBA_KERNELS):
+        self._k = kernels
         self._params = params.validate()
         self._constants = constants if constants is not None else AircraftConstants()
         self._p = self._params.to_array()
@@ -268,18 +290,18 @@ class AutopilotCore:
         a = np.zeros(law.N_N)
         a[law.N_ALPHA], a[law.N_V], a[law.N_THETA] = 0.05, 200.0, 0.05
         a[law.N_ALT], a[law.N_FZ], a[law.N_THR], a[law.N_POWER] = 3000.0, -9.8, 0.3, 30.0
-        mem = law.reset_memory(self._p, self._coef, self._ac, self._eng, a)
-        law.enter_mode(self._p, self._coef, self._ac, self._eng, mem, a)
-        law.control_step(self._p, self._coef, self._ac, self._eng, mem, a, self._tgt,
+        mem = self._k.reset_memory(self._p, self._coef, self._ac, self._eng, a)
+        self._k.enter_mode(self._p, self._coef, self._ac, self._eng, mem, a)
+        self._k.control_step(self._p, self._coef, self._ac, self._eng, mem, a, self._tgt,
                          self._params.dt_s)
 
     def reset(self, nav: NavState, mode: CustomMode = CustomMode.ATTITUDE) -> None:
         """Start afresh at the state ``nav`` in ``mode``: every reference from the state
         (the present airspeed is the speed target until one is commanded)."""
         a = nav_to_array(nav, self._nav_buf)
-        if not _finite_nav(a) or not math.isfinite(nav.time_s):
+        if not self._k.finite_nav(a) or not math.isfinite(nav.time_s):
             raise ValueError("reset: the navigation state has non-finite fields")
-        self._mem = law.reset_memory(self._p, self._coef, self._ac, self._eng, a)
+        self._mem = self._k.reset_memory(self._p, self._coef, self._ac, self._eng, a)
         speed = min(max(nav.airspeed_mps, self._params.airspeed_min_mps),
                     self._params.airspeed_max_mps)
         base = replace(Targets(), airspeed_mps=speed)
@@ -298,7 +320,8 @@ class AutopilotCore:
         holds the last command (or the measured surfaces).
         """
         if self._mem is None:
-            if not _finite_nav(nav_to_array(nav, self._nav_buf)) or not math.isfinite(nav.time_s):
+            if (not self._k.finite_nav(nav_to_array(nav, self._nav_buf))
+                    or not math.isfinite(nav.time_s)):
                 return self._hold(nav)
             self.reset(nav)
         t = nav.time_s
@@ -308,12 +331,12 @@ class AutopilotCore:
         if self._last is not None and t < self._next_time - 1e-9 * period:
             return self._last
         a = nav_to_array(nav, self._nav_buf)
-        if not _finite_nav(a) or not math.isfinite(t):
+        if not self._k.finite_nav(a) or not math.isfinite(t):
             return self._hold(nav)
         dt = period if self._last_time is None else t - self._last_time
         dt = min(max(dt, 0.0), MAX_STEP_PERIODS * period)
         assert self._mem is not None
-        mem, out = law.control_step(self._p, self._coef, self._ac, self._eng, self._mem, a,
+        mem, out = self._k.control_step(self._p, self._coef, self._ac, self._eng, self._mem, a,
                                     self._tgt, dt)
         return self._commit(mem, nav, out)
 
@@ -385,7 +408,7 @@ class AutopilotCore:
         if nav is None or self._mem is None:
             raise RuntimeError("enter_mode before reset")
         a = nav_to_array(nav, self._nav_buf)
-        self._mem = law.enter_mode(self._p, self._coef, self._ac, self._eng, self._mem, a)
+        self._mem = self._k.enter_mode(self._p, self._coef, self._ac, self._eng, self._mem, a)
         self.set_targets(entry_targets(mode, nav, self._targets, self._params))
 
     def set_params(self, params: ControlParams) -> None:

@@ -17,7 +17,9 @@ start-up (process start to ``main``, then the imports behind loading the scenari
 (trim, numba's cache loads, every control step, metrics), writing (CSV, JSON) and exit; and
 the time to the first step: the same process on a 10 ms cut of the scenario (two control
 steps, one of them in the compiled kernel: every compiled function loaded), from process
-start to its flight done (goal <= 0.5 s warm).
+start to its flight done (goal <= 0.5 s warm). Ours flies the ahead-of-time build of the
+single-flight path when it is current (``make aot``; a line says whether it was used;
+``--jit``: numba's JIT path instead, for the comparison).
 """
 
 from __future__ import annotations
@@ -145,6 +147,16 @@ def first_step_scenario(scenario: Path, directory: Path) -> Path:
     return path
 
 
+def aot_status() -> str:
+    """Whether ours flew the ahead-of-time build (``make aot``) or numba's JIT path, as a
+    child process with this environment finds it."""
+    code = "from gcs_tools.flight.aot import loader; print(loader.status())"
+    st = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                        text=True, env=process_env()).stdout.strip()
+    return ("used (current)" if st == "current"
+            else f"not used ({st}): numba's JIT path")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
@@ -153,7 +165,12 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0,
                         help="flight time of each aircraft of the batch [s]")
     parser.add_argument("--threads", type=int, default=2, help="numba threads of the batch")
+    parser.add_argument("--jit", action="store_true",
+                        help="fly ours on numba's JIT even when the ahead-of-time build is "
+                             "current (F16_GCS_AOT=off)")
     args = parser.parse_args()
+    if args.jit:
+        os.environ["F16_GCS_AOT"] = "off"
     scenario = HERE / "scenarios" / "long-300s.yaml"
     ours, theirs, firsts, their_cpu, first_cpu = [], [], [], [], []
     with tempfile.TemporaryDirectory() as out:
@@ -173,6 +190,7 @@ def main() -> None:
             first_cpu.append(f["cpu"])
     a, b = statistics.median(o["total"] for o in ours), statistics.median(theirs)
     print(f"repeats {args.repeats}, 300 s of flight per process")
+    print(f"ahead-of-time build (gcs_tools.flight.aot): {aot_status()}")
     a_cpu, b_cpu = statistics.median(o["cpu"] for o in ours), statistics.median(their_cpu)
     print(f"ours, f16-gcs simulate (closed loop): {a:6.2f} s wall, real-time factor {300 / a:.1f}"
           f" (CPU {a_cpu:.2f} s)")

@@ -479,6 +479,15 @@ def ground_velocity_ne(states):
     return out
 
 
+def _ground_velocity_entry() -> Any:
+    """:func:`ground_velocity_ne` from the ahead-of-time build when it is current (the
+    check below then holds that code to numpy), else numba's dispatcher."""
+    from gcs_tools.flight.aot import loader
+
+    built = loader.compiled("ground_velocity_ne")
+    return ground_velocity_ne if built is None else built.ground_velocity_ne
+
+
 @cache
 def ground_velocity_matches_numpy() -> bool:
     """True when :func:`ground_velocity_ne` is ``fill_wind_columns``' numpy arithmetic bit
@@ -488,7 +497,7 @@ def ground_velocity_matches_numpy() -> bool:
     states = rng.normal(size=(2000, 19))
     states[:, 3:6] *= 250.0
     states[1000:, 6:10] *= rng.uniform(0.5, 2.0, size=(1000, 1))
-    got = ground_velocity_ne(states)
+    got = _ground_velocity_entry()(states)
     for k in range(states.shape[0]):
         x = states[k]
         q = x[6:10] / np.linalg.norm(x[6:10])
@@ -512,7 +521,7 @@ def fill_still_air_wind_columns(data: np.ndarray, states: np.ndarray,
             sim.fill_wind_columns(data[j], states[j], winds[j])
         return
     col = sim._COL
-    v = ground_velocity_ne(states).tolist()
+    v = _ground_velocity_entry()(states).tolist()
     data[:, col["wind_n_mps"]] = winds[:, 0]
     data[:, col["wind_e_mps"]] = winds[:, 1]
     data[:, col["wind_d_mps"]] = winds[:, 2]
@@ -646,7 +655,9 @@ class CompiledFleet:
         from gcs_tools.flight.simulate import SimulationError
 
         for i, f in enumerate(self.flights):
-            try:
+            if f.env is None:
+                continue  # row 0 in the kernel (_first_row)
+            try:  # an environment's first step flies in Python (kernel_env.load)
                 f.python_row(0)
                 self.ks[i] = 1
             except SimulationError as e:
@@ -656,6 +667,7 @@ class CompiledFleet:
             if self.ks[i] >= f.n_rows:
                 self.done[i] = True
         self._build_envs()
+        self._first_row(bar)
         while not self.done.all():
             which = [int(i) for i in np.flatnonzero(~self.done)]
             k_ends = np.zeros_like(self.ks)
@@ -668,6 +680,23 @@ class CompiledFleet:
             for i in which:
                 self._continue(i, int(k_stop[i]), int(status[i]), bar)
         return self.errors
+
+    def _first_row(self, bar: Any) -> None:
+        """Row 0 of the flights without an environment as ``Flight.python_row(0)`` flies it:
+        the kernel observes the row (steps 1-2), the core resets on the frame as decoded
+        (``nav_state``: the decoder's ``NavState``), then the commands due at 0 s; the law's
+        step follows in the next call. A row the kernel hands back goes to
+        ``python_row(0)`` (which resets the core)."""
+        which = np.array([i for i, f in enumerate(self.flights)
+                          if f.env is None and not self.done[i]], dtype=np.int64)
+        if which.size == 0:
+            return
+        k_stop, status = self._call(which, np.zeros_like(self.ks))
+        for i in which.tolist():
+            f = self.flights[i]
+            if status[i] == REACHED:
+                f.core.reset(nav_state(self.navs[i]))
+            self._continue(i, int(k_stop[i]), int(status[i]), bar)
 
     def _build_envs(self) -> None:
         """The environment buffers of the flights still flying, one flat array."""
@@ -693,23 +722,25 @@ class CompiledFleet:
         for i, f in enumerate(self.flights):
             if self.done[i]:
                 st = None
-            else:
-                st = f.core.compiled_state()
+            else:  # before row 0 the core is not reset: no law inputs (not read then)
+                st = f.core.compiled_state() if f.core.is_reset else None
                 if self.env_stale[i]:
                     ke.load(f.env, self._env(i))
                     self.params[i, :f.env.params.size] = f.env.params
                     self.env_stale[i] = False
                 self.xs[i] = f.x
                 self.us[i] = f.u
-                self.clocks[i] = (st.last_time_s, st.next_time_s,
-                                  1.0 if st.has_command else 0.0, st.period_s)
+                if st is not None:
+                    self.clocks[i] = (st.last_time_s, st.next_time_s,
+                                      1.0 if st.has_command else 0.0, st.period_s)
             P.append(None if st is None else st.law_params)
             coef.append(None if st is None else st.coefficients)
             ac.append(None if st is None else st.constants)
             eng.append(None if st is None else st.engine)
             mems.append(None if st is None else st.memory)
             tgts.append(None if st is None else st.targets)
-        self._law = tuple(_stack(a) for a in (P, coef, ac, eng, mems, tgts))
+        self._law = tuple(_stack(a, ndim) for a, ndim in zip((P, coef, ac, eng, mems, tgts),
+                                                             _LAW_NDIM, strict=True))
 
     def _call(self, which: np.ndarray, k_ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = len(self.flights)
@@ -796,9 +827,15 @@ class CompiledFleet:
             self.done[i] = True
 
 
-def _stack(arrays: list[np.ndarray | None]) -> np.ndarray:
-    """Rows of one array per aircraft (zeros for the finished ones)."""
-    shape = next(a.shape for a in arrays if a is not None)
+_LAW_NDIM = (1, 1, 1, 3, 1, 1)
+"""Dimensions of ``CompiledState``'s law arrays (law_params, coefficients, constants, engine,
+memory, targets): the shape of the placeholders when no core is reset (row 0)."""
+
+
+def _stack(arrays: list[np.ndarray | None], ndim: int) -> np.ndarray:
+    """Rows of one array per aircraft (zeros for the finished ones; ``ndim`` zeros of
+    length 1 when none has one)."""
+    shape = next((a.shape for a in arrays if a is not None), (1,) * ndim)
     out = np.zeros((len(arrays), *shape))
     for i, a in enumerate(arrays):
         if a is not None:

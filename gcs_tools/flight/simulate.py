@@ -353,10 +353,10 @@ def simulate(scenario: Scenario, progress: bool = False) -> SimulationResult:
     The control periods between command times run in one compiled call
     (:mod:`gcs_tools.flight.kernel`), with the same record as :func:`simulate_python`'s
     loop bit for bit, the plant environment included (wind, turbulence, gusts, sensor
-    errors, delay, faults: :mod:`gcs_tools.flight.kernel_env`); the Python loop flies the
-    first row, the rows the kernel hands back (a divergence or refusal: the messages are
-    that loop's) and the flights :meth:`Flight.compiles` refuses (JSBSim's F-16,
-    ``aircraft.plant: jsbsim``)."""
+    errors, delay, faults: :mod:`gcs_tools.flight.kernel_env`), from the ahead-of-time
+    build when it is current (:mod:`gcs_tools.flight.aot`); the Python loop flies the rows
+    the kernel hands back (a divergence or refusal: the messages are that loop's) and the
+    flights :meth:`Flight.compiles` refuses (JSBSim's F-16, ``aircraft.plant: jsbsim``)."""
     flight = Flight(scenario)
     with _progress_bar(scenario, flight.n_rows, progress) as bar:
         if flight.compiles:
@@ -424,7 +424,7 @@ class Flight:
         self.specs: list[StepSpec] = []
         self.nav_decoder = PlantFrameDecoder()
         self.act_decoder = ActuatorDecoder()
-        self.core = AutopilotCore(ControlParams())
+        self.core = AutopilotCore(ControlParams(), kernels=law_kernels())
         self.plant_seq = 0
         self.ap_seq = 0
         self.next_plan = 0
@@ -542,13 +542,27 @@ class Flight:
                       if env is None else env.advance(x, self.u, PLANT_STEPS_PER_PERIOD))
 
     def fly_compiled(self, bar: Any) -> None:
-        """Row 0 in Python, then the compiled kernel from command time to command time
-        (:attr:`compiles` must be True)."""
+        """The compiled kernel from command time to command time, row 0 included (the core
+        resets on its frame as :meth:`python_row` does; :attr:`compiles` must be True)."""
         from gcs_tools.flight.kernel import CompiledFleet
 
         (error,) = CompiledFleet([self]).fly(bar)
         if error is not None:
             raise error
+
+
+def law_kernels() -> Any:
+    """The core's compiled law functions (``autopilot.core.LawKernels``): the ahead-of-time
+    build's when it is current (:mod:`gcs_tools.flight.aot`: the same functions, so a
+    process that flies only the kernel sets no numba target up), else numba's."""
+    from autopilot.core import NUMBA_KERNELS, LawKernels
+    from gcs_tools.flight.aot import loader
+
+    built = loader.compiled("law")
+    if built is None:
+        return NUMBA_KERNELS
+    return LawKernels(built.reset_memory, built.enter_mode, built.control_step,
+                      built.finite_nav)
 
 
 def nav_time_usec_of(nav: Any) -> int:

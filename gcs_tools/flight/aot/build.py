@@ -7,7 +7,15 @@ Exports, through ``numba.pycc.CC`` (a plain C extension: importing it imports no
   :meth:`gcs_tools.flight.kernel.CompiledFleet.segment_args` builds for a real flight (a
   short paper flight set up here; still air and an active environment pass the same types);
 - ``csv_rows``: :func:`gcs_tools.flight.float_text.csv_rows` with the types of
-  :func:`gcs_tools.flight.float_text.csv_rows_arguments`' arguments.
+  :func:`gcs_tools.flight.float_text.csv_rows_arguments`' arguments;
+- ``reset_memory``, ``enter_mode``, ``control_step`` (``autopilot.control.law``) and
+  ``finite_nav`` (``autopilot.core._finite_nav``): the ``autopilot.core.LawKernels`` a core
+  of ``simulate`` calls at reset and at command times (``simulate.law_kernels``);
+- ``blas_probe`` (``kernel_env._blas_probe``: the disturbed path's BLAS-order check runs on
+  the code that flies) and ``ground_velocity_ne`` (the wind columns).
+
+With them a still-air ``simulate`` calls no numba function: numba is imported (the modules
+define their dispatchers) but never sets its compiler target up nor loads a cache.
 
 Both are the same Python functions numba's JIT compiles, through the same numba pipeline
 without fast-math; pycc targets a generic x86-64 CPU (no FMA instructions: ``llvm.fma`` in
@@ -15,12 +23,16 @@ without fast-math; pycc targets a generic x86-64 CPU (no FMA instructions: ``llv
 without fast-math flags), so both paths compute the same IEEE operations: the tests hold
 the outputs equal byte for byte. The extension is written to a temporary name, then renamed
 next to :mod:`gcs_tools.flight.aot.loader` with its stamp (the sources' digest before the
-compile; a source edited during the build leaves a stale stamp, so the JIT path flies).
+compile; a source edited during the build leaves a stale stamp, so the JIT path flies)
+and the exported argument types, which the loader checks on every call (pycc's wrappers
+would read a strided or mistyped array as the declared layout: a clear ``TypeError``
+instead).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import sys
 import tempfile
@@ -39,7 +51,8 @@ _EXAMPLE = {
 
 
 def segment_signature() -> Any:
-    """The numba signature of ``fly_segment`` on the arguments of a real flight's call."""
+    """The numba signature of ``fly_segment`` on the arguments of a real flight's first
+    call (row 0; nothing is flown, so no numba function runs here)."""
     import numba as nb
 
     from gcs_tools.flight.kernel import CompiledFleet
@@ -48,11 +61,50 @@ def segment_signature() -> Any:
 
     flight = Flight(parse_scenario(dict(_EXAMPLE), "aot example"))
     fleet = CompiledFleet([flight])
-    flight.python_row(0)
-    fleet.ks[0] = 1
     fleet.stage_law()
-    args = fleet.segment_args(0, flight.next_command_row())
+    args = fleet.segment_args(0, 0)
     return nb.types.UniTuple(nb.int64, 2)(*(nb.typeof(a) for a in args))
+
+
+def law_signatures() -> dict[str, Any]:
+    """The numba signatures of the law functions ``autopilot.core.AutopilotCore`` calls
+    (``LawKernels``), on the arrays a core passes them (its packed parameters, on-board
+    model and engine are read-only)."""
+    import numba as nb
+    import numpy as np
+
+    from autopilot.control import law
+    from autopilot.control.params import ControlParams
+    from autopilot.modes import Targets
+    from autopilot.onboard_model import AircraftConstants, load_engine, load_morelli
+
+    P, coef = ControlParams().validate().to_array(), load_morelli()
+    ac, eng = AircraftConstants().to_array(), load_engine()
+    mem, nav, tgt = np.zeros(law.M_N), np.zeros(law.N_N), Targets().to_array()
+    fixed = [nb.typeof(a) for a in (P, coef, ac, eng)]
+    vec = nb.float64[::1]
+    return {
+        "reset_memory": vec(*fixed, nb.typeof(nav)),
+        "enter_mode": vec(*fixed, nb.typeof(mem), nb.typeof(nav)),
+        "control_step": nb.types.Tuple((vec, vec))(*fixed, nb.typeof(mem), nb.typeof(nav),
+                                                   nb.typeof(tgt), nb.float64),
+        "finite_nav": nb.boolean(nb.typeof(nav)),
+    }
+
+
+def environment_signatures() -> dict[str, Any]:
+    """The signatures of the disturbed path's checks and wind columns:
+    ``kernel_env._blas_probe`` (``blas_order_matches``) and ``kernel.ground_velocity_ne``."""
+    import numba as nb
+    import numpy as np
+
+    from sitl.state import N_STATE
+
+    mat, vec = nb.float64[:, ::1], nb.float64[::1]
+    # CompiledFleet passes the state columns of its state-and-wind rows: a strided view
+    rows = nb.typeof(np.zeros((2, N_STATE + 3))[:, :N_STATE])
+    return {"blas_probe": nb.void(mat, mat, mat, mat, mat, vec),
+            "ground_velocity_ne": mat(rows)}
 
 
 def csv_signature() -> Any:
@@ -66,11 +118,24 @@ def csv_signature() -> Any:
     return nb.int64(*(nb.typeof(a) for a in args))
 
 
+def _arg_spec(t: Any) -> Any:
+    """An argument's type for the loader's check (``loader.check_arguments``): ``[dtype,
+    ndim, layout]`` of an array, else the scalar's name (``int64``, ``float64``, ``bool``)."""
+    import numba as nb
+
+    if isinstance(t, nb.types.Array):
+        return [str(t.dtype), t.ndim, t.layout]
+    return str(t)
+
+
 def build(verbose: bool = False) -> Path:
     """Compile the extension and stamp it; returns the extension's path."""
     from numba.pycc import CC
 
+    from autopilot import core
+    from autopilot.control import law
     from gcs_tools.flight import float_text, kernel
+    from gcs_tools.flight import kernel_env as ke
 
     digest = loader.source_digest()
     out_dir = loader.build_dir()
@@ -78,15 +143,24 @@ def build(verbose: bool = False) -> Path:
         cc = CC(loader.MODULE_NAME)
         cc.output_dir = tmp
         cc.verbose = verbose
-        cc.export("fly_segment", segment_signature())(kernel.fly_segment.py_func)
-        cc.export("csv_rows", csv_signature())(float_text.csv_rows.py_func)
+        sigs = {"fly_segment": segment_signature(), "csv_rows": csv_signature(),
+                **law_signatures(), **environment_signatures()}
+        funcs = {"fly_segment": kernel.fly_segment, "csv_rows": float_text.csv_rows,
+                 "reset_memory": law.reset_memory, "enter_mode": law.enter_mode,
+                 "control_step": law.control_step, "finite_nav": core._finite_nav,
+                 "blas_probe": ke._blas_probe, "ground_velocity_ne": kernel.ground_velocity_ne}
+        for name, sig in sigs.items():
+            cc.export(name, sig)(funcs[name].py_func)
         cc.compile()
         built = Path(tmp) / cc.output_file
         for old in out_dir.glob(f"{loader.MODULE_NAME}*"):
             old.unlink()
         target = out_dir / built.name
         shutil.move(str(built), target)
-    (out_dir / loader.STAMP_NAME).write_text(digest + "\n", encoding="utf-8")
+    stamp = {"digest": digest, "arguments": {n: [_arg_spec(t) for t in sig.args]
+                                             for n, sig in sigs.items()}}
+    (out_dir / loader.STAMP_NAME).write_text(json.dumps(stamp, indent=1) + "\n",
+                                             encoding="utf-8")
     return target
 
 

@@ -11,16 +11,20 @@ from __future__ import annotations
 import hashlib
 import importlib.machinery
 import importlib.util
+import json
 import os
 import sys
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
-from types import ModuleType
+from types import SimpleNamespace
+from typing import Any
 
 MODULE_NAME = "_f16_flight_aot"
 """The extension's module name (``gcs_tools/flight/aot/_f16_flight_aot.<abi>.so``)."""
 STAMP_NAME = f"{MODULE_NAME}.stamp"
-"""The stamp file next to it: :func:`source_digest` at build time."""
+"""The stamp file next to it (JSON): ``digest``, :func:`source_digest` at build time, and
+``arguments``, each export's argument types (checked by :class:`Checked`)."""
 ENV = "F16_GCS_AOT"
 """``off`` (or ``0``, empty) disables the build in a process (the JIT path flies)."""
 _FORMAT = 1
@@ -50,22 +54,25 @@ def _source_files() -> list[Path]:
     return sorted(files)
 
 
-def _versions() -> str:
-    from importlib import metadata
-
+def _versions() -> bytes:
+    """The interpreter, and the version files of numba, llvmlite and numpy (read, not
+    imported: ``importlib.metadata`` alone would cost ~0.1 s of start-up)."""
     parts = [sys.version, sys.platform, str(importlib.machinery.EXTENSION_SUFFIXES)]
-    for dist in ("numba", "llvmlite", "numpy"):
-        try:
-            parts.append(f"{dist} {metadata.version(dist)}")
-        except metadata.PackageNotFoundError:
-            parts.append(f"{dist} -")
-    return "\n".join(parts)
+    out = "\n".join(parts).encode()
+    for package, name in (("numba", "_version.py"), ("llvmlite", "_version.py"),
+                          ("numpy", "version.py")):
+        spec = importlib.util.find_spec(package)
+        origin = None if spec is None else spec.origin
+        path = None if origin is None else Path(origin).parent / name
+        out += f"\n{package}\n".encode() + (path.read_bytes() if path is not None
+                                               and path.is_file() else b"-")
+    return out
 
 
 def source_digest() -> str:
     """SHA-256 of the format, the interpreter and numba/llvmlite/numpy versions, and the
     path and bytes of every :func:`_source_files` file."""
-    h = hashlib.sha256(f"f16 aot {_FORMAT}\n{_versions()}\n".encode())
+    h = hashlib.sha256(f"f16 aot {_FORMAT}\n".encode() + _versions() + b"\n")
     root = build_dir().parent.parent.parent
     for p in _source_files():
         h.update(p.relative_to(root).as_posix().encode() + b"\0")
@@ -83,42 +90,89 @@ def extension_path() -> Path | None:
     return None
 
 
+def _read_stamp() -> dict[str, Any] | None:
+    try:
+        stamp = json.loads((build_dir() / STAMP_NAME).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    ok = (isinstance(stamp, dict) and isinstance(stamp.get("digest"), str)
+          and isinstance(stamp.get("arguments"), dict))
+    return stamp if ok else None
+
+
 def status() -> str:
     """``"current"``, ``"off"``, ``"missing"`` or ``"stale"`` (what :func:`compiled` found)."""
     if os.environ.get(ENV, "on").strip().lower() in ("", "0", "off"):
         return "off"
-    ext = extension_path()
-    stamp = build_dir() / STAMP_NAME
-    if ext is None or not stamp.is_file():
+    stamp = _read_stamp()
+    if extension_path() is None or stamp is None:
         return "missing"
-    try:
-        recorded = stamp.read_text(encoding="utf-8").strip()
-    except OSError:
-        return "missing"
-    return "current" if recorded == source_digest() else "stale"
+    return "current" if stamp["digest"] == source_digest() else "stale"
+
+
+def _matches(value: Any, spec: Any) -> bool:
+    """True when ``value`` is what the exported argument type ``spec`` reads correctly."""
+    import numpy as np
+
+    if isinstance(spec, list):
+        dtype, ndim, layout = spec
+        return (isinstance(value, np.ndarray) and value.dtype.name == dtype
+                and value.ndim == ndim and (layout != "C" or value.flags.c_contiguous)
+                and value.flags.aligned)
+    if spec == "bool":
+        return isinstance(value, (bool, np.bool_))
+    if spec == "int64":
+        return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    if spec == "float64":
+        return isinstance(value, (float, int, np.floating, np.integer))
+    return False
+
+
+class Checked:
+    """An exported function behind a check of its arguments against the types it was
+    compiled for (a mismatch is a ``TypeError`` naming the argument, never a misread)."""
+
+    def __init__(self, name: str, function: Callable[..., Any], specs: list[Any]) -> None:
+        self.name = name
+        self.function = function
+        self.specs = specs
+
+    def __call__(self, *args: Any) -> Any:
+        if len(args) != len(self.specs):
+            raise TypeError(f"{self.name}: {len(args)} arguments, compiled for "
+                            f"{len(self.specs)}")
+        for j, (value, spec) in enumerate(zip(args, self.specs, strict=True)):
+            if not _matches(value, spec):
+                got = (f"{value.dtype.name} {value.ndim}-d, C-contiguous "
+                       f"{value.flags.c_contiguous}" if hasattr(value, "dtype")
+                       else type(value).__name__)
+                raise TypeError(f"{self.name}: argument {j} is {got}; the ahead-of-time "
+                                f"build takes {spec}")
+        return self.function(*args)
 
 
 @cache
-def _load() -> ModuleType | None:
+def _load() -> SimpleNamespace | None:
     if status() != "current":
         return None
-    ext = extension_path()
-    assert ext is not None
+    ext, stamp = extension_path(), _read_stamp()
+    assert ext is not None and stamp is not None
     try:
         spec = importlib.util.spec_from_file_location(MODULE_NAME, ext)
         if spec is None or spec.loader is None:
             return None
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-    except (ImportError, OSError):
-        return None  # built for another interpreter or machine: the JIT path
-    return module
+        return SimpleNamespace(**{name: Checked(name, getattr(module, name), specs)
+                                  for name, specs in stamp["arguments"].items()})
+    except (ImportError, OSError, AttributeError):
+        return None  # built for another interpreter or machine, or foreign: the JIT path
 
 
-def compiled(caller: str = "") -> ModuleType | None:
-    """The current ahead-of-time extension (attributes ``fly_segment`` and ``csv_rows``), or
-    None (off, missing, stale or not loadable: use numba's dispatchers). Counted in
-    :data:`USES` under ``caller``."""
+def compiled(caller: str = "") -> SimpleNamespace | None:
+    """The current ahead-of-time build (its exported functions as attributes, each behind
+    :class:`Checked`), or None (off, missing, stale or not loadable: use numba's
+    dispatchers). Counted in :data:`USES` under ``caller``."""
     module = _load()
     if module is not None:
         USES[caller] = USES.get(caller, 0) + 1

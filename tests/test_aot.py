@@ -1,0 +1,98 @@
+"""The ahead-of-time build of the single-flight path (``gcs_tools.flight.aot``, issue 12):
+``make test`` builds it; when it is current ``simulate`` flies through it (counted, not
+timed), with the JIT path's bytes on a paper scenario and on a disturbed one; importing it
+imports no numba, and a still-air ``simulate`` then runs no numba function at all (no
+dispatcher compiles or loads anything); a stale stamp or ``F16_GCS_AOT=off`` falls back to
+numba's dispatchers."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from test_compiled_environment import GUSTY
+from test_compiled_loop import assert_same, paper
+
+from gcs_tools.flight import simulate as sim
+from gcs_tools.flight.aot import loader
+from gcs_tools.flight.scenario import Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def fresh_loader(monkeypatch: pytest.MonkeyPatch) -> Iterator[pytest.MonkeyPatch]:
+    """The loader's per-process memory forgotten before and after the test."""
+    loader._load.cache_clear()
+    yield monkeypatch
+    monkeypatch.undo()
+    loader._load.cache_clear()
+
+
+def _fly(scenario: Scenario, out: Path) -> tuple[sim.SimulationResult, bytes, bytes]:
+    r = sim.simulate(scenario)
+    sim.write_outputs(r, out, figures=False)
+    return r, (out / "timeseries.csv").read_bytes(), (out / "metrics.json").read_bytes()
+
+
+def test_the_build_is_current() -> None:
+    assert loader.status() == "current", (
+        f"the ahead-of-time build is {loader.status()}: run `make aot` "
+        "(python -m gcs_tools.flight.aot.build)")
+
+
+@pytest.mark.parametrize("scenario", [paper("paper-altitude", 8.0), GUSTY],
+                         ids=["paper-altitude", "gusty"])
+def test_simulate_flies_the_build_with_the_jit_bytes(
+        scenario: Scenario, tmp_path: Path, fresh_loader: pytest.MonkeyPatch) -> None:
+    before = dict(loader.USES)
+    aot, aot_csv, aot_json = _fly(scenario, tmp_path / "aot")
+    assert loader.USES.get("fly_segment", 0) > before.get("fly_segment", 0)
+    assert loader.USES.get("csv_rows", 0) == before.get("csv_rows", 0) + 1
+    fresh_loader.setenv(loader.ENV, "off")
+    loader._load.cache_clear()
+    uses = dict(loader.USES)
+    jit, jit_csv, jit_json = _fly(scenario, tmp_path / "jit")
+    assert loader.USES == uses  # the JIT path did not touch the build
+    assert_same(aot, jit)
+    assert aot_csv == jit_csv and aot_json == jit_json
+
+
+def test_a_stale_or_disabled_build_is_not_used(fresh_loader: pytest.MonkeyPatch) -> None:
+    fresh_loader.setattr(loader, "source_digest", lambda: "0" * 64)
+    assert loader.status() == "stale" and loader.compiled("test") is None
+    fresh_loader.undo()
+    loader._load.cache_clear()
+    fresh_loader.setenv(loader.ENV, "off")
+    assert loader.status() == "off" and loader.compiled("test") is None
+
+
+def test_importing_the_build_imports_no_numba() -> None:
+    code = ("import sys\nfrom gcs_tools.flight.aot import loader\n"
+            "m = loader.compiled()\n"
+            "print(m is not None, 'numba' in sys.modules, 'scipy' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, check=True, timeout=120).stdout.split()
+    assert out == ["True", "False", "False"]
+
+
+def test_a_still_air_simulate_runs_no_numba_function(tmp_path: Path) -> None:
+    code = f"""
+import gc
+from gcs_tools.flight.scenario import load_scenario
+from gcs_tools.flight.simulate import simulate, write_outputs
+from gcs_tools.flight.aot import loader
+s = load_scenario({str(ROOT / "scenarios" / "paper-altitude.yaml")!r})
+s = s.model_copy(update={{"duration_s": 6.0}})
+write_outputs(simulate(s), {str(tmp_path)!r}, figures=False)
+from numba.core.registry import CPUDispatcher
+used = sorted(d.py_func.__qualname__ for d in gc.get_objects()
+              if isinstance(d, CPUDispatcher) and d.overloads)
+print(used, sorted(loader.USES))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, check=True, timeout=300).stdout.strip()
+    assert out == "[] ['csv_rows', 'fly_segment', 'law']"
