@@ -63,12 +63,13 @@ def _simulate(args: argparse.Namespace) -> int:
     from gcs_tools.flight.startup import preload_blas_for_numba
 
     stamps = getattr(args, "stamps", None)
-    preload_blas_for_numba()  # before numba's first call: numba without scipy.linalg
     from gcs_tools.flight.scenario import ScenarioError, load_scenario
-    from gcs_tools.flight.simulate import SimulationError, simulate, write_outputs
+    from gcs_tools.flight.simulate import SimulationError, runs_numba, simulate, write_outputs
 
     try:
         scenario = load_scenario(args.scenario)
+        if runs_numba(scenario):  # before numba's first call: numba without scipy.linalg
+            preload_blas_for_numba()
         _stamp(stamps, "loaded")
         result = simulate(scenario, progress=not args.no_progress)
         _stamp(stamps, "flown")

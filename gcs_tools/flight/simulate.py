@@ -551,6 +551,16 @@ class Flight:
             raise error
 
 
+def runs_numba(scenario: Scenario) -> bool:
+    """False when :func:`simulate` of ``scenario`` will call no numba function (the house
+    plant without a ``disturbances:`` section and a current ahead-of-time build; a trim
+    that is not cached yet runs the solver, which imports SciPy whole anyway)."""
+    from gcs_tools.flight.aot import loader
+
+    return (scenario.disturbances is not None or scenario.aircraft.plant == "jsbsim"
+            or loader.status() != "current")
+
+
 def law_kernels() -> Any:
     """The core's compiled law functions (``autopilot.core.LawKernels``): the ahead-of-time
     build's when it is current (:mod:`gcs_tools.flight.aot`: the same functions, so a

@@ -145,10 +145,11 @@ def build(verbose: bool = False) -> Path:
         cc.verbose = verbose
         sigs = {"fly_segment": segment_signature(), "csv_rows": csv_signature(),
                 **law_signatures(), **environment_signatures()}
-        funcs = {"fly_segment": kernel.fly_segment, "csv_rows": float_text.csv_rows,
-                 "reset_memory": law.reset_memory, "enter_mode": law.enter_mode,
-                 "control_step": law.control_step, "finite_nav": core._finite_nav,
-                 "blas_probe": ke._blas_probe, "ground_velocity_ne": kernel.ground_velocity_ne}
+        funcs: dict[str, Any] = {
+            "fly_segment": kernel.fly_segment, "csv_rows": float_text.csv_rows,
+            "reset_memory": law.reset_memory, "enter_mode": law.enter_mode,
+            "control_step": law.control_step, "finite_nav": core._finite_nav,
+            "blas_probe": ke._blas_probe, "ground_velocity_ne": kernel.ground_velocity_ne}
         for name, sig in sigs.items():
             cc.export(name, sig)(funcs[name].py_func)
         cc.compile()

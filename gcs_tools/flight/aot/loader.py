@@ -41,8 +41,8 @@ def build_dir() -> Path:
 
 def _source_files() -> list[Path]:
     """Every file whose content the compiled code depends on: the plant (``sitl``), the
-    autopilot (laws, codec, protocol), the kernel modules and the build itself, and the data
-    files next to them."""
+    autopilot (laws, codec, protocol), the kernel modules and the build script, and the data
+    files next to them (not this loader: it only reads the stamp)."""
     flight = build_dir().parent
     root = flight.parent.parent
     files: list[Path] = []
@@ -50,7 +50,7 @@ def _source_files() -> list[Path]:
         base = root / package
         files += [p for p in base.rglob("*") if p.suffix in (".py", ".json") and p.is_file()]
     files += [flight / name for name in ("kernel.py", "kernel_env.py", "float_text.py")]
-    files += [build_dir() / name for name in ("build.py", "loader.py")]
+    files.append(build_dir() / "build.py")  # the signatures
     return sorted(files)
 
 
