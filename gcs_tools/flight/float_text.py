@@ -360,11 +360,10 @@ def csv_text(values: np.ndarray, text_col: int, texts: list[str]) -> bytes:
     :func:`csv_rows` from the ahead-of-time build when there is a current one
     (:mod:`gcs_tools.flight.aot`), else numba's dispatcher.
     """
-    from gcs_tools.flight.aot import loader
+    from gcs_tools.flight.aot.loader import aot_or
 
     args = csv_rows_arguments(values, text_col, texts)
-    built = loader.compiled("csv_rows")
-    n = (csv_rows if built is None else built.csv_rows)(*args)
+    n = aot_or("csv_rows", csv_rows)(*args)
     return args[-1][:n].tobytes()
 
 

@@ -53,6 +53,7 @@ from autopilot.nav import NavState
 from autopilot.protocol import wire as fp
 from autopilot.units import DEG_TO_RAD
 from gcs_tools.flight import kernel_env as ke
+from gcs_tools.flight.aot.loader import aot_or
 from gcs_tools.flight.kernel_env import fma as _fma
 from sitl import sensors as sn
 from sitl.eom import dcm_nb
@@ -479,15 +480,6 @@ def ground_velocity_ne(states):
     return out
 
 
-def _ground_velocity_entry() -> Any:
-    """:func:`ground_velocity_ne` from the ahead-of-time build when it is current (the
-    check below then holds that code to numpy), else numba's dispatcher."""
-    from gcs_tools.flight.aot import loader
-
-    built = loader.compiled("ground_velocity_ne")
-    return ground_velocity_ne if built is None else built.ground_velocity_ne
-
-
 @cache
 def ground_velocity_matches_numpy() -> bool:
     """True when :func:`ground_velocity_ne` is ``fill_wind_columns``' numpy arithmetic bit
@@ -497,7 +489,7 @@ def ground_velocity_matches_numpy() -> bool:
     states = rng.normal(size=(2000, 19))
     states[:, 3:6] *= 250.0
     states[1000:, 6:10] *= rng.uniform(0.5, 2.0, size=(1000, 1))
-    got = _ground_velocity_entry()(states)
+    got = ground_velocity_ne(states)
     for k in range(states.shape[0]):
         x = states[k]
         q = x[6:10] / np.linalg.norm(x[6:10])
@@ -521,7 +513,7 @@ def fill_still_air_wind_columns(data: np.ndarray, states: np.ndarray,
             sim.fill_wind_columns(data[j], states[j], winds[j])
         return
     col = sim._COL
-    v = _ground_velocity_entry()(states).tolist()
+    v = ground_velocity_ne(states).tolist()
     data[:, col["wind_n_mps"]] = winds[:, 0]
     data[:, col["wind_e_mps"]] = winds[:, 1]
     data[:, col["wind_d_mps"]] = winds[:, 2]
@@ -582,16 +574,6 @@ def fly_batch(which, ks, k_ends, n_rows, observed, row0, srow0, period_usec, pla
             envs[env0[i]:env0[i + 1]])
         k_stop[i] = kk
         status[i] = st
-
-
-def single_flight_entry() -> Any:
-    """:func:`fly_segment`, from the ahead-of-time build when there is a current one
-    (:mod:`gcs_tools.flight.aot`: the same machine code's arithmetic, no numba cache to load),
-    else numba's dispatcher."""
-    from gcs_tools.flight.aot import loader
-
-    built = loader.compiled("fly_segment")
-    return fly_segment if built is None else built.fly_segment
 
 
 class CompiledFleet:
@@ -682,11 +664,9 @@ class CompiledFleet:
         return self.errors
 
     def _first_row(self, bar: Any) -> None:
-        """Row 0 of the flights without an environment as ``Flight.python_row(0)`` flies it:
-        the kernel observes the row (steps 1-2), the core resets on the frame as decoded
-        (``nav_state``: the decoder's ``NavState``), then the commands due at 0 s; the law's
-        step follows in the next call. A row the kernel hands back goes to
-        ``python_row(0)`` (which resets the core)."""
+        """Row 0 (no environment) as ``Flight.python_row(0)``: the kernel observes it, the
+        core resets on the decoded frame, the commands due at 0 s are applied; a row handed
+        back goes to ``python_row(0)``."""
         which = np.array([i for i, f in enumerate(self.flights)
                           if f.env is None and not self.done[i]], dtype=np.int64)
         if which.size == 0:
@@ -716,8 +696,7 @@ class CompiledFleet:
         self.done[i] = True
 
     def stage_law(self) -> None:
-        """The flights' states, clocks and law inputs into the kernel's arrays (before a
-        call): each core's :meth:`~autopilot.core.AutopilotCore.compiled_state`."""
+        """Each flight's state, clock and ``core.compiled_state()`` into the kernel's arrays."""
         P, coef, ac, eng, mems, tgts = [], [], [], [], [], []
         for i, f in enumerate(self.flights):
             if self.done[i]:
@@ -751,7 +730,8 @@ class CompiledFleet:
         cols, diag_cols, diag_idx, diag_scale = self.maps
         if which.size == 1:  # one aircraft: no parallel region (its idle thread would spin)
             i = int(which[0])
-            k_stop[i], status[i] = single_flight_entry()(*self.segment_args(i, int(k_ends[i])))
+            fly = aot_or("fly_segment", fly_segment)  # the ahead-of-time build when current
+            k_stop[i], status[i] = fly(*self.segment_args(i, int(k_ends[i])))
             return k_stop, status
         # numba's default schedule (one block of aircraft per thread): measured faster here
         # than handing them out one at a time (set_parallel_chunksize(1))
@@ -764,9 +744,8 @@ class CompiledFleet:
         return k_stop, status
 
     def segment_args(self, i: int, k_end: int) -> tuple[Any, ...]:
-        """The arguments of :func:`fly_segment` for aircraft ``i`` up to row ``k_end`` (after
-        :meth:`_call` stacked the law inputs); their numba types are the signature of the
-        ahead-of-time build (``gcs_tools.flight.aot.build``)."""
+        """:func:`fly_segment`'s arguments for aircraft ``i`` to row ``k_end`` (after
+        :meth:`stage_law`; their types are the ahead-of-time build's signature)."""
         P2, coef2, ac2, eng2, mems2, tgts2 = self._law
         cols, diag_cols, diag_idx, diag_scale = self.maps
         r0, r1, s0, s1 = (int(v) for v in (self.row0[i], self.row0[i + 1],
@@ -827,9 +806,7 @@ class CompiledFleet:
             self.done[i] = True
 
 
-_LAW_NDIM = (1, 1, 1, 3, 1, 1)
-"""Dimensions of ``CompiledState``'s law arrays (law_params, coefficients, constants, engine,
-memory, targets): the shape of the placeholders when no core is reset (row 0)."""
+_LAW_NDIM = (1, 1, 1, 3, 1, 1)  # CompiledState's law arrays' dimensions (row 0 placeholders)
 
 
 def _stack(arrays: list[np.ndarray | None], ndim: int) -> np.ndarray:

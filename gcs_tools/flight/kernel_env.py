@@ -652,18 +652,14 @@ def _blas_probe(cs, vs, qs, out_n, out_t, out_norm):
 @cache
 def blas_order_matches() -> bool:
     """True when this module's 3x3 products and 4-norm are numpy's here, bit for bit (2000
-    random cases; see the module docstring), in the build that flies: the ahead-of-time
-    one when it is current (:mod:`gcs_tools.flight.aot`), else numba's."""
-    from gcs_tools.flight.aot import loader
-
+    random cases; see the module docstring)."""
     rng = np.random.default_rng(20261218)
     n = 2000
     cs = rng.normal(size=(n, 9))
     vs = rng.normal(size=(n, 3)) * 100.0
     qs = rng.normal(size=(n, 4))
     got_n, got_t, got_norm = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
-    built = loader.compiled("blas_probe")
-    (_blas_probe if built is None else built.blas_probe)(cs, vs, qs, got_n, got_t, got_norm)
+    _blas_probe(cs, vs, qs, got_n, got_t, got_norm)
     for k in range(n):
         c = cs[k].reshape(3, 3)
         if not (np.array_equal(c @ vs[k], got_n[k]) and np.array_equal(c.T @ vs[k], got_t[k])

@@ -10,12 +10,12 @@ Exports, through ``numba.pycc.CC`` (a plain C extension: importing it imports no
   :func:`gcs_tools.flight.float_text.csv_rows_arguments`' arguments;
 - ``reset_memory``, ``enter_mode``, ``control_step`` (``autopilot.control.law``) and
   ``finite_nav`` (``autopilot.core._finite_nav``): the ``autopilot.core.LawKernels`` a core
-  of ``simulate`` calls at reset and at command times (``simulate.law_kernels``);
-- ``blas_probe`` (``kernel_env._blas_probe``: the disturbed path's BLAS-order check runs on
-  the code that flies) and ``ground_velocity_ne`` (the wind columns).
+  of ``simulate`` calls at reset and at command times (``simulate.law_kernels``).
 
 With them a still-air ``simulate`` calls no numba function: numba is imported (the modules
-define their dispatchers) but never sets its compiler target up nor loads a cache.
+define their dispatchers) but never sets its compiler target up nor loads a cache. A
+disturbed flight flies its first row in Python (``kernel_env.load``), so numba is set up
+there anyway; its BLAS-order check and wind columns stay numba's.
 
 Both are the same Python functions numba's JIT compiles, through the same numba pipeline
 without fast-math; pycc targets a generic x86-64 CPU (no FMA instructions: ``llvm.fma`` in
@@ -92,21 +92,6 @@ def law_signatures() -> dict[str, Any]:
     }
 
 
-def environment_signatures() -> dict[str, Any]:
-    """The signatures of the disturbed path's checks and wind columns:
-    ``kernel_env._blas_probe`` (``blas_order_matches``) and ``kernel.ground_velocity_ne``."""
-    import numba as nb
-    import numpy as np
-
-    from sitl.state import N_STATE
-
-    mat, vec = nb.float64[:, ::1], nb.float64[::1]
-    # CompiledFleet passes the state columns of its state-and-wind rows: a strided view
-    rows = nb.typeof(np.zeros((2, N_STATE + 3))[:, :N_STATE])
-    return {"blas_probe": nb.void(mat, mat, mat, mat, mat, vec),
-            "ground_velocity_ne": mat(rows)}
-
-
 def csv_signature() -> Any:
     """The numba signature of ``csv_rows`` on the arguments ``csv_text`` passes it."""
     import numba as nb
@@ -135,7 +120,6 @@ def build(verbose: bool = False) -> Path:
     from autopilot import core
     from autopilot.control import law
     from gcs_tools.flight import float_text, kernel
-    from gcs_tools.flight import kernel_env as ke
 
     digest = loader.source_digest()
     out_dir = loader.build_dir()
@@ -144,12 +128,11 @@ def build(verbose: bool = False) -> Path:
         cc.output_dir = tmp
         cc.verbose = verbose
         sigs = {"fly_segment": segment_signature(), "csv_rows": csv_signature(),
-                **law_signatures(), **environment_signatures()}
+                **law_signatures()}
         funcs: dict[str, Any] = {
             "fly_segment": kernel.fly_segment, "csv_rows": float_text.csv_rows,
             "reset_memory": law.reset_memory, "enter_mode": law.enter_mode,
-            "control_step": law.control_step, "finite_nav": core._finite_nav,
-            "blas_probe": ke._blas_probe, "ground_velocity_ne": kernel.ground_velocity_ne}
+            "control_step": law.control_step, "finite_nav": core._finite_nav}
         for name, sig in sigs.items():
             cc.export(name, sig)(funcs[name].py_func)
         cc.compile()

@@ -177,3 +177,10 @@ def compiled(caller: str = "") -> SimpleNamespace | None:
     if module is not None:
         USES[caller] = USES.get(caller, 0) + 1
     return module
+
+
+def aot_or(name: str, dispatcher: Any) -> Any:
+    """The build's export ``name`` when the build is current (counted under ``name``), else
+    ``dispatcher`` (numba's)."""
+    built = compiled(name)
+    return dispatcher if built is None else getattr(built, name)
