@@ -29,8 +29,9 @@ system-deps:
 	  else echo "note: install $(APT_PACKAGES) for headless snapshots (needs root)"; fi; \
 	fi
 
-# The ahead-of-time build of the single-flight path (gcs_tools/flight/aot): ~1-2 min with gcc,
-# a no-op when current; without a C compiler simulate keeps numba's JIT path (same results).
+# The ahead-of-time build of the single-flight path (gcs_tools/flight/aot): ~30-60 s of CPU
+# with gcc (~3 min from a cold numba cache: the trim it sets up compiles what the tests compile
+# anyway); a no-op when current; without a C compiler simulate keeps numba's JIT (same bytes).
 aot: $(STAMP)
 	$(BIN)/python -m gcs_tools.flight.aot.build || echo "warning: no ahead-of-time build (simulate uses numba's JIT)"
 
