@@ -53,6 +53,7 @@ from autopilot.nav import NavState
 from autopilot.protocol import wire as fp
 from autopilot.units import DEG_TO_RAD
 from gcs_tools.flight import kernel_env as ke
+from gcs_tools.flight.aot.loader import aot_or
 from gcs_tools.flight.kernel_env import fma as _fma
 from sitl import sensors as sn
 from sitl.eom import dcm_nb
@@ -701,7 +702,9 @@ class CompiledFleet:
         from gcs_tools.flight.simulate import SimulationError
 
         for i, f in enumerate(self.flights):
-            try:
+            if f.env is None:
+                continue  # row 0 in the kernel (_first_row)
+            try:  # an environment's first step flies in Python (kernel_env.load)
                 f.python_row(0)
                 self.ks[i] = 1
             except SimulationError as e:
@@ -711,6 +714,7 @@ class CompiledFleet:
             if self.ks[i] >= f.n_rows:
                 self.done[i] = True
         self._build_envs()
+        self._first_row(bar)
         while not self.done.all():
             which = [int(i) for i in np.flatnonzero(~self.done)]
             k_ends = np.zeros_like(self.ks)
@@ -723,6 +727,21 @@ class CompiledFleet:
             for i in which:
                 self._continue(i, int(k_stop[i]), int(status[i]), bar)
         return self.errors
+
+    def _first_row(self, bar: Any) -> None:
+        """Row 0 (no environment) as ``Flight.python_row(0)``: the kernel observes it, the
+        core resets on the decoded frame, the commands due at 0 s are applied; a row handed
+        back goes to ``python_row(0)``."""
+        which = np.array([i for i, f in enumerate(self.flights)
+                          if f.env is None and not self.done[i]], dtype=np.int64)
+        if which.size == 0:
+            return
+        k_stop, status = self._call(which, np.zeros_like(self.ks))
+        for i in which.tolist():
+            f = self.flights[i]
+            if status[i] == REACHED:
+                f.core.reset(nav_state(self.navs[i]))
+            self._continue(i, int(k_stop[i]), int(status[i]), bar)
 
     def _build_envs(self) -> None:
         """The environment buffers of the flights still flying, one flat array."""
@@ -741,44 +760,43 @@ class CompiledFleet:
         self.errors[i] = error
         self.done[i] = True
 
-    def _call(self, which: np.ndarray, k_ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n = len(self.flights)
+    def stage_law(self) -> None:
+        """Each flight's state, clock and ``core.compiled_state()`` into the kernel's arrays."""
         P, coef, ac, eng, mems, tgts = [], [], [], [], [], []
         for i, f in enumerate(self.flights):
             if self.done[i]:
                 st = None
-            else:
-                st = f.core.compiled_state()
+            else:  # before row 0 the core is not reset: no law inputs (not read then)
+                st = f.core.compiled_state() if f.core.is_reset else None
                 if self.env_stale[i]:
                     ke.load(f.env, self._env(i))
                     self.params[i, :f.env.params.size] = f.env.params
                     self.env_stale[i] = False
                 self.xs[i] = f.x
                 self.us[i] = f.u
-                self.clocks[i] = (st.last_time_s, st.next_time_s,
-                                  1.0 if st.has_command else 0.0, st.period_s)
+                if st is not None:
+                    self.clocks[i] = (st.last_time_s, st.next_time_s,
+                                      1.0 if st.has_command else 0.0, st.period_s)
             P.append(None if st is None else st.law_params)
             coef.append(None if st is None else st.coefficients)
             ac.append(None if st is None else st.constants)
             eng.append(None if st is None else st.engine)
             mems.append(None if st is None else st.memory)
             tgts.append(None if st is None else st.targets)
-        self._law = tuple(_stack(a) for a in (P, coef, ac, eng, mems, tgts))
+        self._law = tuple(_stack(a, ndim) for a, ndim in zip((P, coef, ac, eng, mems, tgts),
+                                                             _LAW_NDIM, strict=True))
+
+    def _call(self, which: np.ndarray, k_ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.flights)
+        self.stage_law()
         P2, coef2, ac2, eng2, mems2, tgts2 = self._law
         k_stop = np.zeros(n, dtype=np.int64)
         status = np.zeros(n, dtype=np.int64)
         cols, diag_cols, diag_idx, diag_scale = self.maps
         if which.size == 1:  # one aircraft: no parallel region (its idle thread would spin)
             i = int(which[0])
-            r0, r1, s0, s1 = (int(v) for v in (self.row0[i], self.row0[i + 1],
-                                               self.srow0[i], self.srow0[i + 1]))
-            k_stop[i], status[i] = fly_segment(
-                self.ks[i], k_ends[i], self.n_rows[i], bool(self.observed[i] != 0),
-                self.period_usec, self.plant_dt_s, self.plant_steps, self.params[i],
-                self.xs[i], self.us[i], P2[i], coef2[i], ac2[i], eng2[i], mems2[i], tgts2[i],
-                self.clocks[i], self.ys[i], self.navs[i], self.last_navs[i], self.outs[i],
-                self.data[r0:r1], self.wire[r0:r1], self.states[s0:s1], cols, diag_cols,
-                diag_idx, diag_scale, self.envs[self.env0[i]:self.env0[i + 1]])
+            fly = aot_or("fly_segment", fly_segment)  # the ahead-of-time build when current
+            k_stop[i], status[i] = fly(*self.segment_args(i, int(k_ends[i])))
             return k_stop, status
         # numba's default schedule (one block of aircraft per thread): measured faster here
         # than handing them out one at a time (set_parallel_chunksize(1))
@@ -789,6 +807,21 @@ class CompiledFleet:
                   self.wire, self.states, cols, diag_cols, diag_idx, diag_scale, self.envs,
                   self.env0, k_stop, status)
         return k_stop, status
+
+    def segment_args(self, i: int, k_end: int) -> tuple[Any, ...]:
+        """:func:`fly_segment`'s arguments for aircraft ``i`` to row ``k_end`` (after
+        :meth:`stage_law`; their types are the ahead-of-time build's signature)."""
+        P2, coef2, ac2, eng2, mems2, tgts2 = self._law
+        cols, diag_cols, diag_idx, diag_scale = self.maps
+        r0, r1, s0, s1 = (int(v) for v in (self.row0[i], self.row0[i + 1],
+                                           self.srow0[i], self.srow0[i + 1]))
+        return (int(self.ks[i]), k_end, int(self.n_rows[i]), bool(self.observed[i] != 0),
+                int(self.period_usec), float(self.plant_dt_s), int(self.plant_steps),
+                self.params[i], self.xs[i], self.us[i], P2[i], coef2[i], ac2[i], eng2[i],
+                mems2[i], tgts2[i], self.clocks[i], self.ys[i], self.navs[i],
+                self.last_navs[i], self.outs[i], self.data[r0:r1], self.wire[r0:r1],
+                self.states[s0:s1], cols, diag_cols, diag_idx, diag_scale,
+                self.envs[self.env0[i]:self.env0[i + 1]])
 
     def _continue(self, i: int, k_stop: int, status: int, bar: Any) -> None:
         """Hand aircraft ``i``'s rows back to its Flight, then Python's part of the row."""
@@ -838,9 +871,13 @@ class CompiledFleet:
             self.done[i] = True
 
 
-def _stack(arrays: list[np.ndarray | None]) -> np.ndarray:
-    """Rows of one array per aircraft (zeros for the finished ones)."""
-    shape = next(a.shape for a in arrays if a is not None)
+_LAW_NDIM = (1, 1, 1, 3, 1, 1)  # CompiledState's law arrays' dimensions (row 0 placeholders)
+
+
+def _stack(arrays: list[np.ndarray | None], ndim: int) -> np.ndarray:
+    """Rows of one array per aircraft (zeros for the finished ones; ``ndim`` zeros of
+    length 1 when none has one)."""
+    shape = next((a.shape for a in arrays if a is not None), (1,) * ndim)
     out = np.zeros((len(arrays), *shape))
     for i, a in enumerate(arrays):
         if a is not None:
