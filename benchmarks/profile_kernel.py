@@ -22,6 +22,7 @@ import numpy as np
 
 import sitl.plant as sp
 from autopilot.control import law
+from gcs_tools.flight import fleet as fl
 from gcs_tools.flight import kernel as kn
 from sitl.plant import plant_advance, plant_outputs
 
@@ -148,7 +149,7 @@ def main() -> None:
     scenario = parse_scenario(doc)
     # one flight with its true states kept (the kernel fills them when the fleet has rows)
     flight = Flight(scenario)
-    fleet = kn.CompiledFleet([flight])
+    fleet = fl.CompiledFleet([flight])
     fleet.srow0 = np.array([0, flight.n_rows], dtype=np.int64)
     fleet.states = np.full((flight.n_rows, N_STATE), np.nan)
     t0 = time.perf_counter()
@@ -159,7 +160,7 @@ def main() -> None:
     xs = fleet.states[:n].copy()
     # the applied controls of row k are those of row k - 1's command: rebuild from the record
     col = {c: j for j, c in enumerate(kn.PLANT_COLUMNS)}
-    cols, dc, di, ds = kn.record_maps()
+    cols, dc, di, ds = fl.record_maps()
     data = flight.data
     us = np.zeros((n, 4))
     us[:, 0] = data[:n, cols[col["throttle"]]]

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from test_compiled_loop import SHORT, assert_same, paper
 
+from gcs_tools.flight import fleet as fl
 from gcs_tools.flight import kernel as kn
 from gcs_tools.flight import kernel_env as ke
 from gcs_tools.flight import simulate as sim
@@ -79,7 +80,7 @@ def _fly_with_handovers(scenario: Scenario, python_rows: set[int]) -> sim.Simula
     (as the kernel hands a row it will not fly): the environment's state goes to its Python
     objects and back each time."""
     f = sim.Flight(scenario)
-    fleet = kn.CompiledFleet([f])
+    fleet = fl.CompiledFleet([f])
     f.python_row(0)
     fleet.ks[0] = 1
     fleet._build_envs()

@@ -15,6 +15,7 @@ import yaml
 
 from autopilot.mavlink.codec import PlantFrameDecoder, encode_actuator_controls
 from autopilot.nav import NavState
+from gcs_tools.flight import fleet as fl
 from gcs_tools.flight import kernel as kn
 from gcs_tools.flight import simulate as sim
 from gcs_tools.flight.batch import fly_many
@@ -158,7 +159,7 @@ def test_wire_emulation_is_the_codec() -> None:
         kn.decode_nav(t_usec, w, nav)
         (ref,) = [e for e in decoder.feed(plant_datagram(t_usec, x, u0, params, i & 0xFF))
                   if isinstance(e, NavState)]
-        assert kn.nav_state(nav) == ref
+        assert fl.nav_state(nav) == ref
     x = x0.copy()
     x[0] = 1e39  # beyond float32: the datagram overflows, the kernel says so
     with pytest.raises(OverflowError):

@@ -1,7 +1,7 @@
 """Many flights in one compiled call: :func:`fly_many`.
 
 N scenarios (different aircraft, trims, commands, model errors, durations) are flown
-together by :class:`gcs_tools.flight.kernel.CompiledFleet`: one numba call with a parallel
+together by :class:`gcs_tools.flight.fleet.CompiledFleet`: one numba call with a parallel
 loop over the aircraft advances all of them to the next command time of any aircraft, THE
 command handler of each applies that aircraft's due commands in Python, and the call
 continues. Each result is bit for bit the result of :func:`gcs_tools.flight.simulate.simulate`
@@ -31,7 +31,7 @@ def fly_many(scenarios: Sequence[Scenario]) -> list[SimulationResult | Simulatio
     record). A scenario ``simulate`` refuses before flying (a :class:`ScenarioError`: no
     trim, a bad alpha offset) comes back as a ``SimulationError`` with that message and
     ``result`` None, so one bad run does not stop the others."""
-    from gcs_tools.flight.kernel import CompiledFleet
+    from gcs_tools.flight.fleet import CompiledFleet
 
     out: list[SimulationResult | SimulationError | None] = [None] * len(scenarios)
     compiled: list[tuple[int, Flight]] = []

@@ -544,7 +544,7 @@ class Flight:
     def fly_compiled(self, bar: Any) -> None:
         """The compiled kernel from command time to command time, row 0 included (the core
         resets on its frame as :meth:`python_row` does; :attr:`compiles` must be True)."""
-        from gcs_tools.flight.kernel import CompiledFleet
+        from gcs_tools.flight.fleet import CompiledFleet
 
         (error,) = CompiledFleet([self]).fly(bar)
         if error is not None:

@@ -4,7 +4,7 @@ Exports, through ``numba.pycc.CC`` (a plain C extension: importing it imports no
 
 - ``fly_segment``: :func:`gcs_tools.flight.kernel.fly_segment`, the control periods between
   two command times, with the argument types ``numba.typeof`` gives the arguments
-  :meth:`gcs_tools.flight.kernel.CompiledFleet.segment_args` builds for a real flight (a
+  :meth:`gcs_tools.flight.fleet.CompiledFleet.segment_args` builds for a real flight (a
   short paper flight set up here; still air and an active environment pass the same types);
 - ``csv_rows``: :func:`gcs_tools.flight.float_text.csv_rows` with the types of
   :func:`gcs_tools.flight.float_text.csv_rows_arguments`' arguments;
@@ -55,7 +55,7 @@ def segment_signature() -> Any:
     call (row 0; nothing is flown, so no numba function runs here)."""
     import numba as nb
 
-    from gcs_tools.flight.kernel import CompiledFleet
+    from gcs_tools.flight.fleet import CompiledFleet
     from gcs_tools.flight.scenario import parse_scenario
     from gcs_tools.flight.simulate import Flight
 
