@@ -20,27 +20,14 @@ The MANUAL_CONTROL y axis as a rate over the real UDP path is in
 from __future__ import annotations
 
 import math
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 
 from autopilot.control.backstepping import gravity_direction, velocity_bank
-from gcs_tools.flight.scenario import parse_scenario
-from gcs_tools.flight.simulate import SimulationResult, simulate
+from tests.test_envelope_flight import _fly
 
-ROOT = Path(__file__).resolve().parents[1]
 RATE_MODE = {"PILOT_ROLL_MODE": 1}
-
-
-def _fly(name: str, aero: str, **changes: Any) -> SimulationResult:
-    data = yaml.safe_load((ROOT / "scenarios" / f"{name}.yaml").read_text())
-    data["aircraft"]["aero"] = aero
-    data["name"] = f"{name}-{aero}"
-    data.update(changes)
-    return simulate(parse_scenario(data, f"{name}.yaml"))
 
 
 def _stability_roll_rate_dps(c: dict[str, np.ndarray]) -> np.ndarray:
