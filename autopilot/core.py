@@ -21,7 +21,6 @@ from dataclasses import dataclass, replace
 from types import MappingProxyType
 
 import numpy as np
-from numba import njit
 
 from autopilot.control import law
 from autopilot.control.params import ControlParams
@@ -29,6 +28,7 @@ from autopilot.modes import Targets, entry_targets
 from autopilot.nav import NavState
 from autopilot.onboard_model import AircraftConstants, load_engine, load_morelli
 from autopilot.protocol import CustomMode
+from autopilot.protocol.jit import njit
 
 MAX_STEP_PERIODS = 10.0
 """A gap in the frames longer than this many control periods is integrated as this many

@@ -23,9 +23,9 @@ from functools import cache
 from importlib import resources
 
 import numpy as np
-from numba import njit
 
 from autopilot import protocol
+from autopilot.protocol.jit import njit
 from autopilot.units import (  # the autopilot's one place for them (it must not import sitl)
     DEG_TO_RAD,
     FT_TO_M,

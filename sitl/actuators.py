@@ -11,8 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
-
+from autopilot.protocol import jit as nb
 from sitl.units import DEG_TO_RAD, RAD_TO_DEG
 
 LEF_LAG_POLE_RPS = 7.25

@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
-
+from autopilot.protocol import jit as nb
 from sitl.units import FT_TO_M, LBF_FT2_TO_PA, M_TO_FT, SLUG_FT3_TO_KG_M3
 
 ALTITUDE_MIN_FT = -2000.0

@@ -12,9 +12,9 @@ from __future__ import annotations
 import json
 from importlib import resources
 
-import numba as nb
 import numpy as np
 
+from autopilot.protocol import jit as nb
 from sitl.aero.tables import EXTRAPOLATE, lerp2, locate, pack_tables
 
 AXES = ("engine_mach", "engine_alt_ft")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
+from autopilot.protocol import jit as nb
 
 # Gain [1/s] of the term that pulls |q| back to 1 (S&L 1.8-17 style); small against the
 # dynamics, large enough that integration round-off never accumulates.

@@ -12,8 +12,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-import numba as nb
 import numpy as np
+
+from autopilot.protocol import jit as nb
 
 
 def make_rk4(f: Any) -> tuple[Any, Any]:

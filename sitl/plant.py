@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numba as nb
 import numpy as np
 
+from autopilot.protocol import jit as nb
 from sitl.actuators import LEF_LAG_POLE_RPS, ActuatorLimits, lef_command_deg, surface_rate
 from sitl.aero.hifi import hifi_coefficients, load_hifi_tables
 from sitl.aero.lofi import load_lofi_tables, lofi_coefficients

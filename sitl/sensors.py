@@ -21,10 +21,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-import numba as nb
 import numpy as np
 
 from autopilot import protocol
+from autopilot.protocol import jit as nb
 from autopilot.protocol import wire as fp
 from sitl.eom import dcm_nb
 from sitl.link import ODOMETRY_TAIL, PlantFrame

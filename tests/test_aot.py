@@ -1,9 +1,9 @@
 """The ahead-of-time build of the single-flight path (``gcs_tools.flight.aot``, issue 12):
 ``make test`` builds it; when it is current ``simulate`` flies through it (counted, not
 timed), with the JIT path's bytes on a paper scenario and on a disturbed one; importing it
-imports no numba, and a still-air ``simulate`` then runs no numba function at all (no
-dispatcher compiles or loads anything); a stale stamp or ``F16_GCS_AOT=off`` falls back to
-numba's dispatchers."""
+imports no numba, and a still-air ``f16-gcs simulate`` then imports no numba at all (every
+kernel is an ``autopilot.protocol.jit`` dispatcher, made on first use); a stale stamp or
+``F16_GCS_AOT=off`` falls back to numba's dispatchers."""
 
 from __future__ import annotations
 
@@ -79,20 +79,20 @@ def test_importing_the_build_imports_no_numba() -> None:
     assert out == ["True", "False", "False"]
 
 
-def test_a_still_air_simulate_runs_no_numba_function(tmp_path: Path) -> None:
+def test_a_still_air_simulate_imports_no_numba(tmp_path: Path) -> None:
+    """``f16-gcs simulate`` of a paper scenario with the build current: numba is never
+    imported (the kernels are ``autopilot.protocol.jit`` dispatchers, made on first use),
+    and the outputs are those of the JIT path (``test_simulate_flies_the_build...``)."""
+    scenario = tmp_path / "short.yaml"
+    text = (ROOT / "scenarios" / "paper-altitude.yaml").read_text(encoding="utf-8")
+    scenario.write_text(text.replace("duration_s: 60\n", "duration_s: 6\n"), encoding="utf-8")
     code = f"""
-import gc
-from gcs_tools.flight.scenario import load_scenario
-from gcs_tools.flight.simulate import simulate, write_outputs
+import sys
+from gcs_tools.cli import main
 from gcs_tools.flight.aot import loader
-s = load_scenario({str(ROOT / "scenarios" / "paper-altitude.yaml")!r})
-s = s.model_copy(update={{"duration_s": 6.0}})
-write_outputs(simulate(s), {str(tmp_path)!r}, figures=False)
-from numba.core.registry import CPUDispatcher
-used = sorted(d.py_func.__qualname__ for d in gc.get_objects()
-              if isinstance(d, CPUDispatcher) and d.overloads)
-print(used, sorted(loader.USES))
+rc = main(["simulate", {str(scenario)!r}, "--out", {str(tmp_path / "out")!r}, "--no-figures"])
+print(rc, 'numba' in sys.modules, 'llvmlite' in sys.modules, sorted(loader.USES))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=ROOT, check=True, timeout=300).stdout.strip()
-    assert out == "[] ['csv_rows', 'fly_segment', 'law']"
+                         cwd=ROOT, check=True, timeout=300).stdout.strip().splitlines()
+    assert out[-1] == "0 False False ['csv_rows', 'fly_segment', 'law']"

@@ -65,7 +65,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from autopilot.control.lyapunov import lyapunov_design_rates, lyapunov_values
 from autopilot.onboard_model import (
@@ -83,6 +82,7 @@ from autopilot.onboard_model import (
     morelli_core,
     morelli_rate_derivatives,
 )
+from autopilot.protocol.jit import njit
 
 COS_THETA_MIN = math.cos(80.0 * math.pi / 180.0)
 """Floor on cos(theta) in the roll kinematics of the design model."""

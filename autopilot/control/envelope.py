@@ -30,8 +30,6 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from autopilot.control.backstepping import gravity_direction, velocity_bank
 from autopilot.control.outer import wrap_pi
 from autopilot.control.param_layout import (
@@ -85,6 +83,7 @@ from autopilot.onboard_model import (
     morelli_control_derivatives,
     morelli_core,
 )
+from autopilot.protocol.jit import njit
 
 VV_SIGMA_LIMIT_RAD = 1.0e3
 """sigma, the roll about the velocity vector, has no magnitude limit (a stand-in bound)."""

@@ -47,7 +47,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from autopilot.control.backstepping import (
     backstepping_law,
@@ -152,6 +151,7 @@ from autopilot.onboard_model import (
     steady_thrust,
     thrust_from_power,
 )
+from autopilot.protocol.jit import njit
 
 SPEED_INTEGRAL_MAX_MPS2 = 1.0
 """Bound on the speed law's integral term |k_I,V int z_V| [m/s^2] (a tenth of g: trims out

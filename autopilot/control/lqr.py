@@ -38,9 +38,9 @@ from functools import cache
 from importlib import resources
 
 import numpy as np
-from numba import njit
 
 from autopilot.control.backstepping import solve3
+from autopilot.protocol.jit import njit
 
 LQR_DATA_FILE = "lqr_gains.json"
 """The design's output in ``autopilot/data`` (written by ``python -m

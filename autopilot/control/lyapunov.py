@@ -12,7 +12,7 @@ on its design model (ERRATA, Eq. 17; the integral term is the ERRATA prototype's
 
 from __future__ import annotations
 
-from numba import njit
+from autopilot.protocol.jit import njit
 
 
 @njit(cache=True)

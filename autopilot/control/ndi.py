@@ -23,9 +23,9 @@ stable by the time-scale separation, not by construction.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from autopilot.control.backstepping import design_x1, design_x2, solve3
+from autopilot.protocol.jit import njit
 
 
 @njit(cache=True)

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from autopilot.onboard_model import (
     AC_CBAR,
     AC_G,
@@ -22,6 +20,7 @@ from autopilot.onboard_model import (
     thrust_from_power,
     thrust_gain,
 )
+from autopilot.protocol.jit import njit
 
 
 @njit(cache=True)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from autopilot.protocol.jit import njit
 
 BRAKE_FRACTION = 0.9
 """Share of the acceleration limit the square-root braking branch plans with [-]."""

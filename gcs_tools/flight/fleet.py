@@ -10,11 +10,11 @@ import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-import numba as nb
 import numpy as np
 
 from autopilot.control import law
 from autopilot.nav import NavState
+from autopilot.protocol import jit as nb
 from gcs_tools.flight import kernel_env as ke
 from gcs_tools.flight.aot.loader import aot_or
 from gcs_tools.flight.kernel import (

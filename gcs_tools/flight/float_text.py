@@ -27,8 +27,9 @@ from __future__ import annotations
 from functools import cache
 from typing import Any
 
-import numba as nb
 import numpy as np
+
+from autopilot.protocol import jit as nb
 
 POW5_INV_BITCOUNT = 125
 POW5_BITCOUNT = 125

@@ -41,13 +41,13 @@ import math
 from functools import cache
 from typing import TYPE_CHECKING
 
-import numba as nb
 import numpy as np
 
 from autopilot import protocol
 from autopilot.control import law
 from autopilot.core import MAX_STEP_PERIODS
 from autopilot.mavlink import codec
+from autopilot.protocol import jit as nb
 from autopilot.protocol import wire as fp
 from autopilot.units import DEG_TO_RAD
 from gcs_tools.flight import kernel_env as ke

@@ -35,12 +35,9 @@ import math
 from functools import cache
 from typing import Any
 
-import numba as nb
 import numpy as np
-from llvmlite import ir
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
+from autopilot.protocol import jit as nb
 from sitl import plant as pl
 from sitl import sensors as sn
 from sitl.eom import dcm_nb
@@ -78,9 +75,12 @@ OP_SET, OP_SCALE, OP_FORCE = 0, 1, 2
 # --- compiled per-step functions -------------------------------------------------------------
 
 
-@intrinsic
+@nb.intrinsic
 def fma(typingctx, a, b, c):  # noqa: ARG001 - numba's intrinsic signature
     """``a * b + c`` rounded once (LLVM ``llvm.fma.f64``)."""
+    from llvmlite import ir  # typing time only (numba is imported then)
+    from numba.core import cgutils, types
+
     sig = types.float64(types.float64, types.float64, types.float64)
 
     def codegen(context, builder, signature, args):  # noqa: ARG001

@@ -17,9 +17,9 @@ from __future__ import annotations
 import json
 from importlib import resources
 
-import numba as nb
 import numpy as np
 
+from autopilot.protocol import jit as nb
 from sitl.aero.tables import (
     CLAMP,
     axis_len,

@@ -13,9 +13,9 @@ from __future__ import annotations
 import json
 from importlib import resources
 
-import numba as nb
 import numpy as np
 
+from autopilot.protocol import jit as nb
 from sitl.aero.tables import EXTRAPOLATE, lerp1, lerp2, locate, pack_tables
 
 AXES = ("alpha_deg", "el_deg", "beta_abs_deg", "beta_deg")

@@ -19,8 +19,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import numba as nb
 import numpy as np
+
+from autopilot.protocol import jit as nb
 
 CLAMP = 0
 EXTRAPOLATE = 1

@@ -32,9 +32,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
+from autopilot.protocol import jit as nb
 from sitl.units import FT_TO_M, M_TO_FT
 
 KT_TO_MPS = 1852.0 / 3600.0

@@ -50,9 +50,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from autopilot.protocol import jit as nb
 from sitl.sky.milspec import (
     TurbulenceIntensity,
     check_model,
