@@ -108,3 +108,13 @@ def test_attributes_are_the_real_dispatchers() -> None:
 def test_eager_signatures_are_refused() -> None:
     with pytest.raises(TypeError, match="options only"):
         jit.njit("float64(float64)")
+
+
+def test_pickles_as_its_name_or_its_function() -> None:
+    import pickle
+
+    from numba.core.serialize import dumps
+
+    assert pickle.loads(pickle.dumps(_square_plus_one)) is _square_plus_one
+    made = _make_doubler(_square)
+    assert dumps(made) == dumps(made)  # numba's closure cache key: the same bytes each time

@@ -20,6 +20,7 @@ Imports: nothing at import; numba when a kernel is first used.
 from __future__ import annotations
 
 import functools
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -38,11 +39,20 @@ class LazyDispatcher:
         if self._lazy_real is None:
             import numba
 
-            self._lazy_real = numba.njit(**self._lazy_options)(self._lazy_py_func)
+            real = numba.njit(**self._lazy_options)(self._lazy_py_func)
+            self._lazy_real = real
+            # From now on a call goes to the dispatcher without a Python frame in between:
+            # a class of this one object whose ``__call__`` is the dispatcher itself.
+            self.__class__ = type(type(self).__name__, (type(self),),
+                                  {"__call__": staticmethod(real), "__slots__": ()})
         return self._lazy_real
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        return self.real()(*args, **kwargs)
+        real = self._lazy_real
+        if real is None:
+            real = self.real()
+        # No empty keyword dict passed on: numba's dispatcher takes a slower path with one.
+        return real(*args, **kwargs) if kwargs else real(*args)
 
     def __getattr__(self, name: str) -> Any:
         # Only names not set on this object arrive here; dunders stay this object's own
@@ -56,8 +66,18 @@ class LazyDispatcher:
         """numba's type of the real dispatcher (how compiled callers type this object)."""
         return self.real()._numba_type_
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        # Deterministic bytes (numba hashes a closure's captured values into its cache key).
+    def __reduce__(self) -> str | tuple[Any, ...]:
+        # Deterministic bytes (numba hashes a closure's captured values into its cache key):
+        # a module-level kernel by its name (as pickle does a function), a factory-made one
+        # by its function and options.
+        module = sys.modules.get(self._lazy_py_func.__module__)
+        qualname = self._lazy_py_func.__qualname__
+        if module is not None and "<locals>" not in qualname:
+            found: Any = module
+            for part in qualname.split("."):
+                found = getattr(found, part, None)
+            if found is self:
+                return qualname
         return (LazyDispatcher, (self._lazy_py_func, self._lazy_options))
 
     def __repr__(self) -> str:
