@@ -7,7 +7,10 @@ This package holds everything both processes and the tools must agree on, and no
 - ``autopilot.protocol.wire``: the frame layouts, MAVLink 2 framing, CRC and the deframer
   (the fast codec; imports pymavlink);
 - ``autopilot.protocol.plantparse``: the compiled parser of the plant datagram (numba);
-- ``autopilot.protocol.geodesy``: the flat-earth NED <-> geodetic conversion.
+- ``autopilot.protocol.geodesy``: the flat-earth NED <-> geodetic conversion;
+- ``autopilot.protocol.jit``: ``numba.njit`` made on first use (the kernels of ``sitl``,
+  ``autopilot`` and the compiled loop; a process flying the ahead-of-time build imports no
+  numba).
 
 This module has no dependencies and does no work at import (the submodules are imported
 explicitly); the package is the only part of ``autopilot`` that ``sitl`` and ``gcs_tools``

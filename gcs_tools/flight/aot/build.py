@@ -12,10 +12,11 @@ Exports, through ``numba.pycc.CC`` (a plain C extension: importing it imports no
   ``finite_nav`` (``autopilot.core._finite_nav``): the ``autopilot.core.LawKernels`` a core
   of ``simulate`` calls at reset and at command times (``simulate.law_kernels``).
 
-With them a still-air ``simulate`` calls no numba function: numba is imported (the modules
-define their dispatchers) but never sets its compiler target up nor loads a cache. A
-disturbed flight flies its first row in Python (``kernel_env.load``), so numba is set up
-there anyway; its BLAS-order check and wind columns stay numba's.
+With them a still-air ``simulate`` calls no numba function and imports no numba: the
+modules on its path define their kernels with ``autopilot.protocol.jit.njit``, which makes
+numba's dispatcher on first use only. A disturbed flight flies its first row in Python
+(``kernel_env.load``), so numba is imported and set up there; its BLAS-order check and wind
+columns stay numba's.
 
 Both are the same Python functions numba's JIT compiles, through the same numba pipeline
 without fast-math; pycc targets a generic x86-64 CPU (no FMA instructions: ``llvm.fma`` in
