@@ -418,7 +418,8 @@ class Flight:
             self.x = self.env.initial_state(self.x)
         self.env_outputs = plant_outputs_of(scenario)  # with env: its plant's outputs
         self.n_rows = n_rows_of(scenario)
-        self.data, self.wire = new_record(self.n_rows)
+        self._data: np.ndarray | None = None  # the record: made on first use (see data)
+        self._wire: np.ndarray | None = None
         self.modes: list[str] = []
         self.applied: list[AppliedCommand] = []
         self.specs: list[StepSpec] = []
@@ -428,6 +429,37 @@ class Flight:
         self.plant_seq = 0
         self.ap_seq = 0
         self.next_plan = 0
+
+    @property
+    def data(self) -> np.ndarray:
+        """The record's numeric rows (``new_record``), made empty on first use: a fleet of
+        several flights gives each a view of its one array instead (``CompiledFleet``), so
+        no flight's own record is allocated and filled only to be replaced."""
+        if self._data is None:
+            self._make_record()
+        assert self._data is not None
+        return self._data
+
+    @data.setter
+    def data(self, rows: np.ndarray) -> None:
+        self._data = rows
+
+    @property
+    def wire(self) -> np.ndarray:
+        """The record's wire columns (``WIRE_FIELDS``), made with :attr:`data`."""
+        if self._wire is None:
+            self._make_record()
+        assert self._wire is not None
+        return self._wire
+
+    @wire.setter
+    def wire(self, rows: np.ndarray) -> None:
+        self._wire = rows
+
+    def _make_record(self) -> None:
+        data, wire = new_record(self.n_rows)
+        self._data = data if self._data is None else self._data
+        self._wire = wire if self._wire is None else self._wire
 
     @property
     def compiles(self) -> bool:
