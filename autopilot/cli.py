@@ -88,6 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sim-signing-key", type=Path, default=None, metavar="FILE",
                    help="MAVLink 2 signing of the plant link (the FILE given to f16-sitl "
                         "serve --signing-key); off by default")
+    p.add_argument("--stop-on-stdin-eof", action="store_true",
+                   help="stop (as on SIGTERM) when standard input reaches end of file: "
+                        "f16-gcs run --launch holds the pipe's other end, so the autopilot "
+                        "stops when the launcher dies, even by SIGKILL; off by default")
     p.add_argument("--controller", choices=("backstepping", "lqr", "ndi"),
                    default="backstepping",
                    help="inner alpha/beta/phi law (parameter CTRL_LAW, switchable in flight "
@@ -179,6 +183,10 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.stop_on_stdin_eof:  # first: a launcher that dies while the laws load is heard too
+        from autopilot.protocol.lifeline import stop_on_stdin_eof
+
+        stop_on_stdin_eof("f16-autopilot")
     if args.write_mode_map is not None:
         try:
             path = write_mode_map(args.write_mode_map)

@@ -55,6 +55,10 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
+    if args.stop_on_stdin_eof:  # first: a launcher that dies during the trim is heard too
+        from autopilot.protocol.lifeline import stop_on_stdin_eof
+
+        stop_on_stdin_eof("f16-sitl")
     import numpy as np
 
     from autopilot.protocol import INSTANCE_PORT_STEP
@@ -249,6 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
                               "FILE as --sim-signing-key); off by default")
     p_serve.add_argument("--quiet", action="store_true",
                          help="no periodic status or peer notices on stderr")
+    p_serve.add_argument("--stop-on-stdin-eof", action="store_true",
+                         help="stop (as on SIGTERM) when standard input reaches end of file: "
+                              "f16-gcs run --launch holds the pipe's other end, so the plant "
+                              "stops when the launcher dies, even by SIGKILL; off by default")
     p_serve.set_defaults(func=_cmd_serve)
     return parser
 

@@ -6,6 +6,9 @@ import pytest
 
 from sitl.plant import PlantConfig, build_params
 
+# before any test module imports it: the shared checks' asserts explain themselves
+pytest.register_assert_rewrite("tests.launch_checks")
+
 
 @pytest.fixture(scope="session")
 def hifi_params():

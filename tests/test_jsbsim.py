@@ -14,9 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs_tools.cli import main as gcs_main
 from gcs_tools.flight.scenario import ScenarioError, parse_scenario
-from gcs_tools.flight.simulate import simulate, write_outputs
 from sitl.jsbsim.aircraft import AIRCRAFT_NAME, derived_aircraft_xml, jsbsim_root
 from sitl.jsbsim.environment import N_JSBSIM_INPUT, JsbsimEnvironment, jsbsim_outputs
 from sitl.jsbsim.model_error import AERO_RATE_PROPERTY
@@ -34,6 +32,7 @@ from sitl.plant import (
 from sitl.sensors import V_AZ
 from sitl.trim import TrimTarget, trim
 from sitl.units import DEG_TO_RAD, FT_TO_M, RAD_TO_DEG, SLUG_FT2_TO_KG_M2, SLUG_TO_KG
+from tests.launch_checks import check_launch_identity
 
 ALT_M, VT_MPS = 4500.0, 175.0
 
@@ -195,17 +194,7 @@ SHORT = {
 
 
 def test_offline_and_udp_are_byte_identical(tmp_path: Path, capsys) -> None:
-    import yaml
-
-    scn = tmp_path / "short.yaml"
-    scn.write_text(yaml.safe_dump(SHORT))
-    offline = tmp_path / "offline"
-    write_outputs(simulate(parse_scenario(SHORT)), offline, figures=False)
-    out = tmp_path / "udp"
-    assert gcs_main(["run", str(scn), "--launch", "--speed", "max", "--out", str(out),
-                     "--no-figures"]) == 0, capsys.readouterr().err
-    for name in ("timeseries.csv", "metrics.json"):
-        assert (out / name).read_bytes() == (offline / name).read_bytes(), name
+    check_launch_identity(SHORT, tmp_path, capsys, speeds=("max",))
 
 
 def test_scenario_key_is_checked() -> None:

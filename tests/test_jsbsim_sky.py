@@ -282,11 +282,7 @@ def test_force_factors_mass_cg_inertia_and_thrust_in_the_derived_aircraft(nomina
 
 def test_jsbsim_scenario_with_a_sky_is_reproducible_and_offline_equals_udp(
         tmp_path: Path, capsys) -> None:
-    import yaml
-
-    from gcs_tools.cli import main as gcs_main
-    from gcs_tools.flight.scenario import parse_scenario
-    from gcs_tools.flight.simulate import simulate, write_outputs
+    from tests.launch_checks import check_launch_identity, write_record
 
     doc = {
         "name": "jsbsim-sky", "duration_s": 2.0,
@@ -301,13 +297,6 @@ def test_jsbsim_scenario_with_a_sky_is_reproducible_and_offline_equals_udp(
     }
     runs = []
     for name in ("a", "b"):
-        write_outputs(simulate(parse_scenario(doc)), tmp_path / name, figures=False)
-        runs.append((tmp_path / name / "timeseries.csv").read_bytes())
+        runs.append((write_record(doc, tmp_path / name) / "timeseries.csv").read_bytes())
     assert runs[0] == runs[1]
-    scn = tmp_path / "sky.yaml"
-    scn.write_text(yaml.safe_dump(doc))
-    out = tmp_path / "udp"
-    assert gcs_main(["run", str(scn), "--launch", "--speed", "max", "--out", str(out),
-                     "--no-figures"]) == 0, capsys.readouterr().err
-    for name in ("timeseries.csv", "metrics.json"):
-        assert (out / name).read_bytes() == (tmp_path / "a" / name).read_bytes(), name
+    check_launch_identity(doc, tmp_path, capsys, speeds=("max",), offline=tmp_path / "a")

@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from gcs_tools.cli import main as gcs_main
 from gcs_tools.flight.scenario import parse_scenario
-from gcs_tools.flight.simulate import simulate, write_outputs
+from gcs_tools.flight.simulate import simulate
 from sitl.eom import euler_from_quat
 from sitl.jsbsim.plant import E_AX, E_AY, E_AZ, TRIM_TOL_MPS2, JsbsimError, JsbsimPlant
 from sitl.jsbsim.trim import trim_jsbsim
 from sitl.plant import build_params
 from sitl.trim import TrimTarget, trim
 from sitl.units import DEG_TO_RAD, G0_MPS2, RAD_TO_DEG
+from tests.launch_checks import check_launch_identity
 
 ALT_M, VT_MPS, TURN_DEG_S = 4500.0, 175.0, 3.0
 TURN = TrimTarget(ALT_M, VT_MPS, 0.0, TURN_DEG_S)
@@ -105,8 +105,6 @@ TURNING = {
 
 
 def test_a_scenario_starts_in_the_turn_on_jsbsim(tmp_path: Path, capsys) -> None:
-    import yaml
-
     scenario = parse_scenario(TURNING)
     r = simulate(scenario)
     c = r.columns
@@ -123,15 +121,7 @@ def test_a_scenario_starts_in_the_turn_on_jsbsim(tmp_path: Path, capsys) -> None
     level = {**TURNING, "trim": {"altitude_m": ALT_M, "airspeed_mps": VT_MPS}}
     assert "turn_rate_deg_s" not in parse_scenario(level).trim.model_dump()
     # over UDP (``f16-sitl serve --plant jsbsim --turn-rate-deg-s 3``) the same bytes
-    offline = tmp_path / "offline"
-    write_outputs(r, offline, figures=False)
-    scn = tmp_path / "turn.yaml"
-    scn.write_text(yaml.safe_dump(TURNING))
-    out = tmp_path / "udp"
-    assert gcs_main(["run", str(scn), "--launch", "--speed", "max", "--out", str(out),
-                     "--no-figures"]) == 0, capsys.readouterr().err
-    for name in ("timeseries.csv", "metrics.json"):
-        assert (out / name).read_bytes() == (offline / name).read_bytes(), name
+    check_launch_identity(TURNING, tmp_path, capsys, speeds=("max",), offline=r)
 
 
 def test_an_untrimmable_turn_names_its_residuals(params) -> None:

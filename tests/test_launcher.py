@@ -9,7 +9,6 @@ the autopilot answering a repeated sample without stepping twice.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -22,7 +21,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from gcs_tools.cli import main as gcs_main
 from gcs_tools.flight.scenario import parse_scenario
-from gcs_tools.flight.simulate import simulate, write_outputs
+from gcs_tools.flight.simulate import simulate
+from tests.launch_checks import check_launch_identity, our_processes, write_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,27 +40,6 @@ SHORT = {
 }
 
 
-def _write_yaml(path: Path, doc: dict) -> Path:
-    import yaml
-
-    path.write_text(yaml.safe_dump(doc))
-    return path
-
-
-def _our_processes(tag: str) -> list[int]:
-    """PIDs whose command line mentions ``tag`` (a test's tmp_path), other than us."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit() or int(d.name) == os.getpid():
-            continue
-        try:
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue
-        if tag in cmd:
-            out.append(int(d.name))
-    return out
-
 DISTURBED = {
     **SHORT,
     "name": "short-launch-disturbed",
@@ -75,20 +54,14 @@ turbulence speed-law parameters set first (PARAM_SETs over UDP, the handler offl
 
 @pytest.fixture(scope="module")
 def short_yaml(tmp_path_factory) -> Path:
-    return _write_yaml(tmp_path_factory.mktemp("scn") / "short.yaml", SHORT)
+    return write_yaml(tmp_path_factory.mktemp("scn") / "short.yaml", SHORT)
 
 
 def test_offline_udp_max_and_udp_2x_are_byte_identical(short_yaml: Path, tmp_path: Path,
                                                         capsys) -> None:
-    offline = tmp_path / "offline"
-    write_outputs(simulate(parse_scenario(SHORT)), offline, figures=False)
-    for speed in ("max", "2"):
-        out = tmp_path / f"udp-{speed}"
-        assert gcs_main(["run", str(short_yaml), "--launch", "--speed", speed, "--out",
-                         str(out), "--no-figures"]) == 0, capsys.readouterr().err
-        for name in ("timeseries.csv", "metrics.json"):
-            assert (out / name).read_bytes() == (offline / name).read_bytes(), (speed, name)
-    assert _our_processes(str(tmp_path)) == []
+    check_launch_identity(SHORT, tmp_path, capsys, speeds=("max", "2"),
+                          scenario_yaml=short_yaml)
+    assert our_processes(str(tmp_path)) == []
 
 
 def test_figures_written(short_yaml: Path, tmp_path: Path) -> None:
@@ -100,7 +73,7 @@ def test_figures_written(short_yaml: Path, tmp_path: Path) -> None:
 def test_refused_command_exits_nonzero_with_reason(tmp_path: Path, capsys) -> None:
     doc = dict(SHORT, name="refused", duration_s=2.0,
                commands=[{"at_s": 0.0, "mode": "PILOT"}, {"at_s": 0.3, "alpha_deg": 5.0}])
-    scn = _write_yaml(tmp_path / "refused.yaml", doc)
+    scn = write_yaml(tmp_path / "refused.yaml", doc)
     status = gcs_main(["run", str(scn), "--launch", "--out", str(tmp_path / "out"),
                        "--no-figures"])
     err = capsys.readouterr().err
@@ -108,7 +81,7 @@ def test_refused_command_exits_nonzero_with_reason(tmp_path: Path, capsys) -> No
     assert "commands[1]" in err and "TEMPORARILY_REJECTED" in err
     # the STATUSTEXT reason from the autopilot, not just the ACK code
     assert err.split("TEMPORARILY_REJECTED)", 1)[1].strip(": \n")
-    assert _our_processes(str(tmp_path)) == []
+    assert our_processes(str(tmp_path)) == []
     # offline refuses the same command at the same time
     with pytest.raises(Exception, match="commands\\[1\\].*TEMPORARILY_REJECTED"):
         simulate(parse_scenario(doc))
@@ -116,7 +89,7 @@ def test_refused_command_exits_nonzero_with_reason(tmp_path: Path, capsys) -> No
 
 def test_sigint_stops_both_processes(tmp_path: Path) -> None:
     doc = dict(SHORT, name="long", duration_s=30.0, commands=[{"at_s": 0.0, "mode": "PILOT"}])
-    scn = _write_yaml(tmp_path / "long.yaml", doc)
+    scn = write_yaml(tmp_path / "long.yaml", doc)
     out = tmp_path / "out"
     p = subprocess.Popen([sys.executable, "-m", "gcs_tools.cli", "run", str(scn), "--launch",
                           "--speed", "1", "--out", str(out)], cwd=ROOT,
@@ -127,7 +100,7 @@ def test_sigint_stops_both_processes(tmp_path: Path) -> None:
         while time.monotonic() < deadline and not (log.exists() and log.stat().st_size > 0):
             time.sleep(0.05)
         assert log.exists(), "the plant never started"
-        assert len(_our_processes(str(tmp_path))) >= 3  # launcher, plant, autopilot
+        assert len(our_processes(str(tmp_path))) >= 3  # launcher, plant, autopilot
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=30)
     finally:
@@ -135,14 +108,14 @@ def test_sigint_stops_both_processes(tmp_path: Path) -> None:
             p.kill()
     assert p.returncode == 130, err
     assert "interrupted" in err
-    assert _our_processes(str(tmp_path)) == []
+    assert our_processes(str(tmp_path)) == []
 
 
 def test_taken_port_or_dead_process_is_a_clear_error(tmp_path: Path, capsys) -> None:
-    from gcs_tools.flight.launcher import LaunchError, _Proc
+    from gcs_tools.flight.launcher_procs import ChildProcess, LaunchError
 
-    proc = _Proc("f16-sitl", [sys.executable, "-c", "import sys; print('boom', "
-                              "file=sys.stderr); sys.exit(3)"])
+    proc = ChildProcess("f16-sitl", [sys.executable, "-c", "import sys; print('boom', "
+                                     "file=sys.stderr); sys.exit(3)"])
     with pytest.raises(LaunchError, match="(?s)exited with status 3.*boom"):
         proc.listening(10)
     proc.stop(1)
@@ -230,18 +203,11 @@ def test_autopilot_prime_first_frame_resets_then_flies_on_repeat() -> None:
 def test_disturbed_offline_and_udp_are_byte_identical(tmp_path: Path, capsys) -> None:
     """The sections go to the plant as its --environment file: the same seed gives the same
     turbulence and sensor draws on both paths, the same wind columns from the plant's log."""
-    scn = _write_yaml(tmp_path / "disturbed.yaml", DISTURBED)
-    offline = tmp_path / "offline"
-    write_outputs(simulate(parse_scenario(DISTURBED)), offline, figures=False)
-    out = tmp_path / "udp"
-    assert gcs_main(["run", str(scn), "--launch", "--out", str(out), "--no-figures"]) == 0, \
-        capsys.readouterr().err
-    for name in ("timeseries.csv", "metrics.json"):
-        assert (out / name).read_bytes() == (offline / name).read_bytes(), name
+    offline = check_launch_identity(DISTURBED, tmp_path, capsys)
     header = (offline / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert header[-7:] == ["wind_n_mps", "wind_e_mps", "wind_d_mps", "ground_speed_mps",
                            "course_deg", "north_m", "east_m"]
-    assert _our_processes(str(tmp_path)) == []
+    assert our_processes(str(tmp_path)) == []
 
 
 FAULTED = {
@@ -268,12 +234,5 @@ def test_faulted_offline_and_udp_are_byte_identical(tmp_path: Path, capsys) -> N
     changed = [k for k in range(1, 301) if rows[k] is not rows[k - 1]]
     assert changed == [101, 201], changed  # the rows after plant steps 200 and 401
     assert not np.array_equal(rows[101], params) and not np.array_equal(rows[201], rows[101])
-    scn = _write_yaml(tmp_path / "faulted.yaml", FAULTED)
-    offline = tmp_path / "offline"
-    write_outputs(simulate(scenario), offline, figures=False)
-    out = tmp_path / "udp"
-    assert gcs_main(["run", str(scn), "--launch", "--out", str(out), "--no-figures"]) == 0, \
-        capsys.readouterr().err
-    for name in ("timeseries.csv", "metrics.json"):
-        assert (out / name).read_bytes() == (offline / name).read_bytes(), name
-    assert _our_processes(str(tmp_path)) == []
+    check_launch_identity(FAULTED, tmp_path, capsys, offline=scenario)
+    assert our_processes(str(tmp_path)) == []

@@ -19,8 +19,8 @@ from autopilot.commands import Result
 from autopilot.mavlink.gcs.commands import repeat_of
 from gcs_tools.flight.launcher import LaunchConfig, launch
 from gcs_tools.flight.scenario import parse_scenario
-from gcs_tools.flight.simulate import simulate, write_outputs
 from gcs_tools.recording.tlog import iter_tlog
+from tests.launch_checks import assert_same_outputs, write_record
 from tests.relay import Faults, Relay
 
 FAULTY = {
@@ -67,8 +67,7 @@ def test_repeat_rule_cases() -> None:
 def test_launch_through_faulty_links_is_byte_identical(faults: Faults, tmp_path: Path
                                                        ) -> None:
     scenario = parse_scenario(FAULTY)
-    offline = tmp_path / "offline"
-    write_outputs(simulate(scenario), offline, figures=False)
+    offline = write_record(scenario, tmp_path / "offline")
     relays: list[Relay] = []
 
     def route(_name: str, addr: tuple[str, int]) -> tuple[str, int]:
@@ -81,10 +80,7 @@ def test_launch_through_faulty_links_is_byte_identical(faults: Faults, tmp_path:
     finally:
         for r in relays:
             r.close()
-    out = tmp_path / "udp"
-    write_outputs(result, out, figures=False)
-    for name in ("timeseries.csv", "metrics.json"):
-        assert (out / name).read_bytes() == (offline / name).read_bytes(), name
+    assert_same_outputs(write_record(result, tmp_path / "udp"), offline)
     assert len(relays) == 3
     faulted = sum(v for r in relays for d in r.counts.values() for k, v in d.items()
                   if k != "in")
@@ -117,8 +113,7 @@ def test_a_late_ack_never_answers_the_next_command(tmp_path: Path) -> None:
     from pymavlink.dialects.v20 import ardupilotmega as mav
 
     scenario = parse_scenario(LATE_ACK)
-    offline = tmp_path / "offline"
-    write_outputs(simulate(scenario), offline, figures=False)
+    offline = write_record(scenario, tmp_path / "offline")
     parser = mav.MAVLink(None)
     state: dict[str, float] = {}
 
@@ -148,8 +143,6 @@ def test_a_late_ack_never_answers_the_next_command(tmp_path: Path) -> None:
     finally:
         for r in relays:
             r.close()
-    out = tmp_path / "udp"
-    write_outputs(result, out, figures=False)
+    udp = write_record(result, tmp_path / "udp")
     assert state.get("dropped", 0) >= 1 and "late_ack_at" in state  # the case happened
-    for name in ("timeseries.csv", "metrics.json"):
-        assert (out / name).read_bytes() == (offline / name).read_bytes(), name
+    assert_same_outputs(udp, offline)

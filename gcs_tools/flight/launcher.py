@@ -31,10 +31,12 @@ once; the autopilot (``--prime-first-frame``) resets on it and flies it when the
 it again at the release; the launcher waits for that reset (HEARTBEAT state ACTIVE, asked
 with REQUEST_MESSAGE). The last hold is one step after the end: when it is reached the
 autopilot has flown the final sample. Both processes are then stopped (SIGTERM, wait,
-SIGKILL as a last resort) and their logs (float64 rows, :mod:`autopilot.protocol.binlog`: the
-values bit for bit at a buffer copy per row) merged by ``time_usec`` with the offline loop's own
-column code (``fill_plant_columns``/``fill_autopilot_columns``; the plant's outputs are
-recomputed from its logged true state with the same compiled ``plant_outputs``), then
+SIGKILL as a last resort; a launcher killed before it can stop them leaves no orphans: they
+stop themselves, :mod:`gcs_tools.flight.launcher_procs`) and their logs (float64 rows,
+:mod:`autopilot.protocol.binlog`: the values bit for bit at a buffer copy per row) merged by
+``time_usec`` with the offline loop's own column code
+(``fill_plant_columns``/``fill_autopilot_columns``; the plant's outputs are recomputed from
+its logged true state with the same compiled ``plant_outputs``), then
 metrics and figures as ``f16-gcs simulate`` writes them.
 
 The ground station is the tools' one client: the sans-IO core
@@ -49,21 +51,19 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import re
-import signal
-import subprocess
 import sys
-import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
 from autopilot.protocol import MAV_CMD_HOLD
+from autopilot.protocol.lifeline import FLAG as LIFELINE_FLAG
 from gcs_tools.flight.commands import wire_command
+from gcs_tools.flight.launcher_procs import LISTENING, ChildProcess, LaunchError, read_listening
 from gcs_tools.flight.scenario import Scenario
 from gcs_tools.flight.simulate import (
     CONTROL_PERIOD_USEC,
@@ -87,10 +87,6 @@ from gcs_tools.flight.simulate import (
 __all__ = ["LISTENING", "LaunchConfig", "LaunchError", "launch", "read_listening"]
 
 HOST = "127.0.0.1"
-
-
-class LaunchError(RuntimeError):
-    """A process did not start, a port was taken, a wait timed out."""
 
 
 @dataclass(frozen=True)
@@ -118,88 +114,6 @@ class LaunchConfig:
     launcher's hold session), ``"autopilot"`` (its ground-station session) or ``"sim"`` (the
     autopilot's ``--sim``); None: the process itself. The link tests put fault relays
     there."""
-
-
-LISTENING = re.compile(r"listening on ([0-9.]+):(\d+)")
-"""``f16-sitl serve``'s start-up line on stderr (group 1: host, group 2: port)."""
-
-
-def read_listening(lines: Iterable[str]) -> tuple[str, int]:
-    """The address in the plant's start-up line, reading ``lines`` (its stderr, a line
-    iterator) up to it; :class:`LaunchError` when they end first. THE wait for a plant's port
-    of the launcher, the benchmarks and the tests (``_Proc.listening`` for a collected
-    stderr; :data:`LISTENING` for a caller that collects lines its own way)."""
-    seen: list[str] = []
-    for line in lines:
-        m = LISTENING.search(line)
-        if m:
-            return m.group(1), int(m.group(2))
-        seen.append(line.rstrip("\n"))
-    raise LaunchError("f16-sitl exited before it was listening:\n  " + "\n  ".join(seen[-8:]))
-
-
-class _Proc:
-    """A child process whose stderr is collected by a thread."""
-
-    def __init__(self, name: str, argv: list[str]) -> None:
-        self.name = name
-        self.lines: list[str] = []
-        self._cond = threading.Condition()
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.p = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE, text=True, env=env,
-                                  start_new_session=True)
-        self._t = threading.Thread(target=self._read, daemon=True)
-        self._t.start()
-
-    def _read(self) -> None:
-        assert self.p.stderr is not None
-        for line in self.p.stderr:
-            with self._cond:
-                self.lines.append(line.rstrip("\n"))
-                self._cond.notify_all()
-        with self._cond:
-            self._cond.notify_all()
-
-    def wait_for(self, pattern: re.Pattern[str], timeout_s: float) -> re.Match[str]:
-        deadline = time.monotonic() + timeout_s
-        seen = 0
-        with self._cond:
-            while True:
-                for line in self.lines[seen:]:
-                    m = pattern.search(line)
-                    if m:
-                        return m
-                seen = len(self.lines)
-                if self.p.poll() is not None and not self._t.is_alive():
-                    raise LaunchError(f"{self.name} exited with status {self.p.returncode} "
-                                      f"before it was ready:\n  " + "\n  ".join(self.lines[-8:]))
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise LaunchError(f"{self.name} did not start within {timeout_s:g} s")
-                self._cond.wait(min(left, 0.1))
-
-    def listening(self, timeout_s: float) -> tuple[str, int]:
-        """The plant's address from its start-up line (:data:`LISTENING`)."""
-        m = self.wait_for(LISTENING, timeout_s)
-        return m.group(1), int(m.group(2))
-
-    def stop(self, timeout_s: float) -> int | None:
-        """SIGTERM, wait, SIGKILL as a last resort; the exit status."""
-        if self.p.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                self.p.send_signal(signal.SIGTERM)
-            try:
-                self.p.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    self.p.kill()
-                self.p.wait()
-        self._t.join(1.0)
-        return self.p.returncode
-
-    def tail(self, n: int = 6) -> str:
-        return "\n  ".join(self.lines[-n:])
 
 
 class _RoundTrip:
@@ -401,7 +315,7 @@ def _plant_argv(cfg: LaunchConfig, s: Scenario, log: Path,
               if s.trim.turn_rate_deg_s != 0.0 else []),
             "--listen", f"{HOST}:0", "--speed", cfg.speed,
             "--hold-at-start", "--log-csv", str(log), "--log-format", "f64", "--quiet",
-            "--status-interval-s", "0",
+            "--status-interval-s", "0", LIFELINE_FLAG,
             *(["--environment", str(environment)] if environment is not None else [])]
 
 
@@ -423,7 +337,7 @@ def _autopilot_argv(cfg: LaunchConfig, plant: tuple[str, int], log: Path,
                     controller: str = "backstepping") -> list[str]:
     return [cfg.python, "-m", "autopilot.cli", "--sim", f"{plant[0]}:{plant[1]}",
             "--gcs", "none", "--gcs-listen", f"{HOST}:0", "--mode", "ATTITUDE",
-            "--prime-first-frame", "--log-csv", str(log), "--log-format", "f64",
+            "--prime-first-frame", "--log-csv", str(log), "--log-format", "f64", LIFELINE_FLAG,
             *(["--controller", controller] if controller != "backstepping" else [])]
 
 
@@ -451,20 +365,20 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
     for f in (plant_log, ap_log, Path(str(ap_log) + ".commands.jsonl")):
         f.unlink(missing_ok=True)
 
-    procs: list[_Proc] = []
+    procs: list[ChildProcess] = []
     link: _Link | None = None
     applied: list[AppliedCommand] = []
     failure: SimulationError | None = None
     refused_at: int | None = None
     stack = contextlib.ExitStack()
     try:
-        plant = _Proc("f16-sitl", _plant_argv(cfg, scenario, plant_log,
-                                              write_environment(scenario, logs_dir)))
+        plant = ChildProcess("f16-sitl", _plant_argv(cfg, scenario, plant_log,
+                                                     write_environment(scenario, logs_dir)))
         procs.append(plant)
         plant_addr = plant.listening(cfg.start_timeout_s)
         route = cfg.route or (lambda _name, addr: addr)
-        ap = _Proc("f16-autopilot", _autopilot_argv(cfg, route("sim", plant_addr), ap_log,
-                                                    scenario.controller))
+        ap = ChildProcess("f16-autopilot", _autopilot_argv(cfg, route("sim", plant_addr),
+                                                           ap_log, scenario.controller))
         procs.append(ap)
         m = ap.wait_for(_GCS_PORT, cfg.start_timeout_s)
         ap_addr = (m.group(1), int(m.group(2)))
@@ -529,7 +443,7 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
     return record
 
 
-def _wait_primed(link: _Link, ap: _Proc, timeout_s: float) -> None:
+def _wait_primed(link: _Link, ap: ChildProcess, timeout_s: float) -> None:
     """Until the autopilot has reset on the primed first sample (HEARTBEAT ACTIVE)."""
     from pymavlink.dialects.v20 import all as mav
 
