@@ -3,8 +3,9 @@
 The same scenario offline (``simulate``), over UDP at ``--speed max`` and over UDP at
 ``--speed 2`` gives byte-identical ``timeseries.csv`` and ``metrics.json``; a refused command
 stops the run non-zero with its reason; no process outlives the launcher (normal end,
-refusal, SIGINT). Plus the sans-IO pieces the proof rests on: the plant's sim-time hold and
-the autopilot answering a repeated sample without stepping twice.
+refusal, SIGINT; SIGKILL: ``tests/test_launcher_orphans.py``). Plus the sans-IO pieces the
+proof rests on: the plant's sim-time hold and the autopilot answering a repeated sample
+without stepping twice.
 """
 
 from __future__ import annotations

@@ -11,6 +11,8 @@ This package holds everything both processes and the tools must agree on, and no
 - ``autopilot.protocol.jit``: ``numba.njit`` made on first use (the kernels of ``sitl``,
   ``autopilot`` and the compiled loop; a process flying the ahead-of-time build imports no
   numba).
+- ``autopilot.protocol.lifeline``: ``--stop-on-stdin-eof``, the launcher's lifeline (both
+  processes stop when the launcher that started them is gone, whatever killed it).
 
 This module has no dependencies and does no work at import (the submodules are imported
 explicitly); the package is the only part of ``autopilot`` that ``sitl`` and ``gcs_tools``

@@ -3,10 +3,11 @@ stderr, stop -- and the lifeline that stops them when the launcher itself dies.
 
 Each child (:class:`ChildProcess`) is started in a session of its own (a Ctrl-C in the
 terminal reaches the launcher only, which stops the children in order: SIGTERM, wait, SIGKILL
-as a last resort) with :data:`autopilot.protocol.lifeline.FLAG` and a pipe on its standard
-input whose write end the launcher holds until it stops the child: when the launcher dies
-without stopping them (SIGKILL, a crash), the kernel closes that end and each child stops
-itself (:mod:`autopilot.protocol.lifeline`, where the choice of a pipe is explained).
+as a last resort) with a pipe on its standard input whose write end the launcher holds until
+it stops the child; the launcher gives both processes :data:`autopilot.protocol.lifeline.FLAG`
+(``_plant_argv``, ``_autopilot_argv``): when the launcher dies without stopping them
+(SIGKILL, a crash), the kernel closes that end and each child stops itself
+(:mod:`autopilot.protocol.lifeline`, where the choice of a pipe is explained).
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ __all__ = ["LISTENING", "ChildProcess", "LaunchError", "read_listening"]
 
 class LaunchError(RuntimeError):
     """A process did not start, a port was taken, a wait timed out."""
-
 
 
 LISTENING = re.compile(r"listening on ([0-9.]+):(\d+)")
