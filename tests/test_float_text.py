@@ -10,7 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from gcs_tools.flight.float_text import MAX_REPR_BYTES, csv_text, pow5_tables, repr_bytes
+from gcs_tools.flight.float_text import (
+    MAX_REPR_BYTES,
+    csv_text,
+    pow5_tables,
+    repr_bytes,
+    write_csv_rows,
+)
 
 
 def _edge_values() -> np.ndarray:
@@ -83,6 +89,23 @@ def test_csv_text_is_csv_writer(text_col: int) -> None:
     assert csv_text(values, text_col, texts) == _csv_writer(values, text_col, texts)
 
 
+@pytest.mark.parametrize("chunk_rows", [1, 7, 50, 1000])
+def test_chunked_rows_are_csv_text(chunk_rows: int) -> None:
+    """The file writer's chunks (a last one shorter) join to :func:`csv_text`'s bytes, on
+    values of every kind and length (short decimals, integers, 1- to 17-digit mantissas,
+    exponent forms) so that each number's word stores are overwritten by what follows."""
+    rng = np.random.default_rng(chunk_rows)
+    values = np.concatenate([
+        rng.normal(0.0, 50.0, (43, 2)), np.round(rng.normal(0.0, 10.0, (43, 2)), 2),
+        rng.integers(-10**6, 10**6, (43, 2)).astype(np.float64),
+        rng.integers(0, 2**64, (43, 2), dtype=np.uint64).view(np.float64)], axis=1)
+    values[3] = math.nan
+    texts = [("AUTOPILOT", "PILOT", "ATTITUDE")[i % 3] for i in range(43)]
+    buf = io.BytesIO()
+    write_csv_rows(buf, list(values.T), 3, texts, chunk_rows=chunk_rows)
+    assert buf.getvalue() == csv_text(values, 3, texts) == _csv_writer(values, 3, texts)
+
+
 def test_csv_text_edges_and_refusals() -> None:
     assert csv_text(np.zeros((0, 4)), 1, []) == b""
     assert csv_text(np.ones((1, 0)), 0, ["X"]) == b"X\n"
@@ -90,3 +113,8 @@ def test_csv_text_edges_and_refusals() -> None:
         csv_text(np.ones((1, 2)), 1, ["A", "B"])
     with pytest.raises(ValueError, match="needs? quoting"):
         csv_text(np.ones((1, 2)), 1, ["A,B"])
+    with pytest.raises(ValueError, match="columns of"):
+        write_csv_rows(io.BytesIO(), [np.ones(2), np.ones(3)], 1, ["A", "B"])
+    empty = io.BytesIO()
+    write_csv_rows(empty, [np.ones(0)], 0, [])
+    assert empty.getvalue() == b""

@@ -17,15 +17,21 @@ on exact ties, bounds included for even mantissas, as ``dtoa`` mode 0). The test
 byte equal to ``repr`` on edge values (zeros, subnormals, the largest double, powers of ten
 and two around the layout switches at 1e-4 and 1e16) and on random bit patterns.
 
-Numba has no 128-bit integer: :func:`_umul128` is the portable 64 x 64 -> 128 product of
-``ryu/d2s_intrinsics.h``. Every integer here is ``uint64`` on purpose (numba, as NumPy,
-turns ``uint64`` mixed with ``int64`` into ``float64``).
+Speed (~45 ns a number of the house record, against ~100 ns for the first version and
+~1 us for ``repr``): :func:`_mul_shift64` is an LLVM intrinsic on ``i128`` (numba has no
+128-bit integer type; the ``HAS_UINT128`` form of ``ryu/d2s.c``), the common case removes
+two digits at a time (``d2s.c``), integers below 2^53 skip Ryu (``d2d_small_int``), digits
+are made eight at a time in one 64-bit word (:func:`_eight_digits`) and stored as one word
+(:func:`_store_word`), and everything is inlined into the row loop (a call would pass, as
+struct members, four arrays per number). Every integer here is ``uint64`` on purpose (numba,
+as NumPy, turns ``uint64`` mixed with ``int64`` into ``float64``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cache
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -37,6 +43,9 @@ POW5_INV_TABLE_SIZE = 342
 POW5_TABLE_SIZE = 326
 MAX_REPR_BYTES = 24
 """The longest ``repr`` of a double, e.g. ``-2.2250738585072014e-308``."""
+WORD_ROOM = 8
+"""Bytes an output buffer keeps past its last number: a word store of :func:`_put_digits`
+may write 8 bytes from where the number's digits start."""
 
 _U0 = np.uint64(0)
 _U1 = np.uint64(1)
@@ -44,9 +53,8 @@ _U2 = np.uint64(2)
 _U4 = np.uint64(4)
 _U5 = np.uint64(5)
 _U10 = np.uint64(10)
-_U32 = np.uint64(32)
-_U64 = np.uint64(64)
-_MASK32 = np.uint64(0xFFFFFFFF)
+_U50 = np.uint64(50)
+_U100 = np.uint64(100)
 _MANTISSA_MASK = np.uint64((1 << 52) - 1)
 _HIDDEN_BIT = np.uint64(1 << 52)
 _EXPONENT_MASK = np.uint64(0x7FF)
@@ -74,34 +82,27 @@ def pow5_tables() -> tuple[np.ndarray, np.ndarray]:
     return inv, fwd
 
 
-@nb.njit(cache=True, inline="always")
-def _umul128(a: np.uint64, b: np.uint64) -> tuple[np.uint64, np.uint64]:
-    """``(low, high)`` 64-bit halves of the 128-bit product ``a * b``."""
-    a_lo = a & _MASK32
-    a_hi = a >> _U32
-    b_lo = b & _MASK32
-    b_hi = b >> _U32
-    b00 = a_lo * b_lo
-    b01 = a_lo * b_hi
-    b10 = a_hi * b_lo
-    b11 = a_hi * b_hi
-    mid1 = b10 + (b00 >> _U32)
-    mid2 = b01 + (mid1 & _MASK32)
-    high = b11 + (mid1 >> _U32) + (mid2 >> _U32)
-    low = (mid2 << _U32) | (b00 & _MASK32)
-    return low, high
+@nb.intrinsic
+def _mul_shift64(typingctx, m, mul_lo, mul_hi, j):  # noqa: ARG001 - numba's intrinsic signature
+    """``(m * mul) >> j`` for the 128-bit ``mul = mul_hi 2^64 + mul_lo`` and
+    ``64 < j < 128``, truncated to 64 bits (``mulShift64`` of ``ryu/d2s.c`` with
+    ``HAS_UINT128``): ``((m mul_lo >> 64) + m mul_hi) >> (j - 64)`` in LLVM's ``i128``, two
+    64 x 64 -> 128 multiplications (numba has no 128-bit integer type)."""
+    from llvmlite import ir  # typing time only (numba is imported then)
+    from numba.core import types
 
+    sig = types.uint64(types.uint64, types.uint64, types.uint64, types.int64)
 
-@nb.njit(cache=True, inline="always")
-def _mul_shift64(m: np.uint64, mul_lo: np.uint64, mul_hi: np.uint64, j: int) -> np.uint64:
-    """``(m * mul) >> j`` for the 128-bit ``mul`` and ``64 < j < 128`` (``mulShift64``)."""
-    low1, high1 = _umul128(m, mul_hi)
-    _low0, high0 = _umul128(m, mul_lo)
-    s = high0 + low1
-    if s < high0:
-        high1 += _U1
-    dist = np.uint64(j - 64)
-    return (high1 << (_U64 - dist)) | (s >> dist)
+    def codegen(context, builder, signature, args):  # noqa: ARG001
+        i128 = ir.IntType(128)
+        m128 = builder.zext(args[0], i128)
+        b0 = builder.mul(m128, builder.zext(args[1], i128))
+        b2 = builder.mul(m128, builder.zext(args[2], i128))
+        total = builder.add(builder.lshr(b0, ir.Constant(i128, 64)), b2)
+        dist = builder.zext(builder.sub(args[3], ir.Constant(args[3].type, 64)), i128)
+        return builder.trunc(builder.lshr(total, dist), ir.IntType(64))
+
+    return sig, codegen
 
 
 @nb.njit(cache=True, inline="always")
@@ -128,7 +129,7 @@ def _pow5_bits(e: int) -> int:
     return ((e * 1217359) >> 19) + 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def shortest_digits(bits: np.uint64, inv_table: np.ndarray, table: np.ndarray
                     ) -> tuple[np.uint64, int]:
     """``(digits, exponent)`` with ``|x| = digits * 10^exponent`` the shortest nearest
@@ -207,23 +208,123 @@ def shortest_digits(bits: np.uint64, inv_table: np.ndarray, table: np.ndarray
             last_removed = _U4  # round half to even: the exact value is ...50..0
         up = bool((vr == vm and (not accept_bounds or not vm_trailing_zeros))
                   or last_removed >= _U5)
-    else:  # the common case
+    else:  # the common case: two digits at a time while two fit, then one (d2s.c)
         round_up = False
-        while vp // _U10 > vm // _U10:
-            round_up = bool(vr % _U10 >= _U5)
-            vr //= _U10
-            vp //= _U10
-            vm //= _U10
+        while vp // _U100 > vm // _U100:
+            vr_div = vr // _U100
+            round_up = vr - vr_div * _U100 >= _U50
+            vr = vr_div
+            vp //= _U100
+            vm //= _U100
+            removed += 2
+        if vp // _U10 > vm // _U10:
+            vr_div = vr // _U10
+            round_up = vr - vr_div * _U10 >= _U5
+            vr = vr_div
             removed += 1
-        up = bool(vr == vm or round_up)
+        up = vr == vm or round_up
     return vr + (_U1 if up else _U0), e10 + removed
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
+def _small_integer(bits: np.uint64) -> np.uint64:
+    """The value of the double of IEEE ``bits`` when it is an integer in ``[1, 2^53)``,
+    else 0 (Ryu's ``d2d_small_int``: there ``repr`` is its decimal digits and ``.0``, since
+    every other integer of at most as many digits is another double)."""
+    exponent = int((bits >> np.uint64(_MANTISSA_BITS)) & _EXPONENT_MASK)
+    shift = _BIAS + _MANTISSA_BITS - exponent  # x = m2 / 2^shift
+    if exponent == 0 or shift < 0 or shift > _MANTISSA_BITS:
+        return _U0
+    m2 = _HIDDEN_BIT | (bits & _MANTISSA_MASK)
+    if m2 & ((_U1 << np.uint64(shift)) - _U1):
+        return _U0
+    return m2 >> np.uint64(shift)
+
+
+@nb.njit(cache=True, inline="always")
+def _decimal_length(v: np.uint64) -> int:
+    """The number of decimal digits of ``0 < v < 10^17`` (Ryu's ``decimalLength17``, as a
+    binary search: four comparisons)."""
+    if v >= np.uint64(10**8):
+        if v >= np.uint64(10**12):
+            if v >= np.uint64(10**14):
+                if v >= np.uint64(10**16):
+                    return 17
+                return 16 if v >= np.uint64(10**15) else 15
+            return 14 if v >= np.uint64(10**13) else 13
+        if v >= np.uint64(10**10):
+            return 12 if v >= np.uint64(10**11) else 11
+        return 10 if v >= np.uint64(10**9) else 9
+    if v >= np.uint64(10**4):
+        if v >= np.uint64(10**6):
+            return 8 if v >= np.uint64(10**7) else 7
+        return 6 if v >= np.uint64(10**5) else 5
+    if v >= np.uint64(100):
+        return 4 if v >= np.uint64(1000) else 3
+    return 2 if v >= _U10 else 1
+
+
+@nb.intrinsic
+def _store_word(typingctx, out, pos, word):  # noqa: ARG001 - numba's intrinsic signature
+    """Store the 64-bit ``word`` at ``out[pos:pos+8]`` (a ``uint8`` array), unaligned, in the
+    machine's byte order (x86-64: little-endian, the low byte at ``out[pos]``)."""
+    from llvmlite import ir  # typing time only (numba is imported then)
+    from numba.core import types
+
+    sig = types.void(out, types.int64, types.uint64)
+
+    def codegen(context, builder, signature, args):  # noqa: ARG001
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        where = builder.bitcast(builder.gep(data, [args[1]]), ir.IntType(64).as_pointer())
+        builder.store(args[2], where, align=1)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@nb.njit(cache=True, inline="always")
+def _eight_digits(v: np.uint64) -> np.uint64:
+    """The eight ASCII decimal digits of ``v < 10^8`` (zero-padded) as one little-endian
+    word, the first digit in the low byte: the digits of the two halves ``v // 10^4`` and
+    ``v % 10^4`` in the 32-bit lanes, each split into ``// 100`` and ``% 100`` in 16-bit
+    lanes, each into ``// 10`` and ``% 10`` in bytes, all lanes at once (SWAR: ``x // 100
+    = (x 10486) >> 20`` for ``x < 10^4`` and ``x // 10 = (x 103) >> 10`` for ``x < 179``;
+    no lane's product reaches the next lane)."""
+    high = v // np.uint64(10000)
+    w = high | ((v - high * np.uint64(10000)) << np.uint64(32))
+    hundreds = ((w * np.uint64(10486)) >> np.uint64(20)) & np.uint64(0x0000007F0000007F)
+    w = hundreds | ((w - hundreds * _U100) << np.uint64(16))
+    tens = ((w * np.uint64(103)) >> np.uint64(10)) & np.uint64(0x000F000F000F000F)
+    w = tens | ((w - tens * _U10) << np.uint64(8))
+    return w + np.uint64(0x3030303030303030)
+
+
+@nb.njit(cache=True, inline="always")
+def _put_digits(v: np.uint64, n: int, out: np.ndarray, pos: int) -> None:
+    """The ``n <= 17`` decimal digits of ``v < 10^n`` (zero-padded on the left) at
+    ``out[pos:pos+n]``, eight at a time (:func:`_eight_digits`). For ``n < 8`` the word's
+    store also writes ``out[pos+n:pos+8]``: the caller writes those bytes afterwards or
+    leaves them past its output (the buffers keep 8 bytes of room at their end)."""
+    if n == 17:
+        top = v // np.uint64(10**16)
+        out[pos] = np.uint8(48) + np.uint8(top)
+        v -= top * np.uint64(10**16)
+        pos += 1
+        n = 16
+    if n > 8:
+        high = v // np.uint64(10**8)
+        _store_word(out, pos, _eight_digits(high) >> np.uint64(8 * (16 - n)))
+        _store_word(out, pos + n - 8, _eight_digits(v - high * np.uint64(10**8)))
+    else:
+        _store_word(out, pos, _eight_digits(v) >> np.uint64(8 * (8 - n)))
+
+
+@nb.njit(cache=True, inline="always")
 def write_repr(bits: np.uint64, out: np.ndarray, pos: int, inv_table: np.ndarray,
                table: np.ndarray) -> int:
     """Write ``repr(x)`` of the double of IEEE ``bits`` as ASCII into ``out[pos:]`` (room
-    for :data:`MAX_REPR_BYTES`); returns the position after it."""
+    for :data:`MAX_REPR_BYTES`); returns the position after it. Inlined into its callers:
+    a call would pass (and count references to) four arrays per number."""
     exponent = (bits >> np.uint64(_MANTISSA_BITS)) & _EXPONENT_MASK
     if exponent == _EXPONENT_MASK and bits & _MANTISSA_MASK:
         out[pos] = 110  # nan, never signed
@@ -243,12 +344,15 @@ def write_repr(bits: np.uint64, out: np.ndarray, pos: int, inv_table: np.ndarray
         out[pos + 1] = 46
         out[pos + 2] = 48
         return pos + 3
+    integer = _small_integer(bits)
+    if integer != _U0:  # ddd.0 (at most 16 digits: positional)
+        n = _decimal_length(integer)
+        _put_digits(integer, n, out, pos)
+        out[pos + n] = 46
+        out[pos + n + 1] = 48
+        return pos + n + 2
     digits, exp10 = shortest_digits(bits, inv_table, table)
-    n = 1
-    p10 = _U10
-    while n < 17 and digits >= p10:
-        n += 1
-        p10 *= _U10
+    n = _decimal_length(digits)
     decpt = n + exp10  # x = 0.d1d2...dn * 10^decpt, dtoa's convention
     if -4 < decpt <= 16:
         if decpt <= 0:  # 0.000ddd
@@ -269,16 +373,21 @@ def write_repr(bits: np.uint64, out: np.ndarray, pos: int, inv_table: np.ndarray
             out[pos] = 46
             out[pos + 1] = 48
             return pos + 2
-        _put_digits(digits // _pow10(n - decpt), decpt, out, pos)  # ddd.ddd
+        # ddd.ddd: the digits one place right, then the integer part back over the gap
+        _put_digits(digits, n, out, pos + 1)
+        for k in range(decpt):
+            out[pos + k] = out[pos + k + 1]
         out[pos + decpt] = 46
-        _put_digits(digits % _pow10(n - decpt), n - decpt, out, pos + decpt + 1)
         return pos + n + 1
-    _put_digits(digits // _pow10(n - 1), 1, out, pos)  # d.ddde+XX
-    pos += 1
+    # d.ddde+XX
     if n > 1:
-        out[pos] = 46
-        _put_digits(digits % _pow10(n - 1), n - 1, out, pos + 1)
-        pos += n
+        _put_digits(digits, n, out, pos + 1)
+        out[pos] = out[pos + 1]
+        out[pos + 1] = 46
+        pos += n + 1
+    else:
+        out[pos] = np.uint8(48) + np.uint8(digits)
+        pos += 1
     out[pos] = 101  # e
     e = decpt - 1
     out[pos + 1] = 45 if e < 0 else 43
@@ -288,46 +397,40 @@ def write_repr(bits: np.uint64, out: np.ndarray, pos: int, inv_table: np.ndarray
     return pos + 2 + width
 
 
-@nb.njit(cache=True, inline="always")
-def _pow10(n: int) -> np.uint64:
-    p = _U1
-    for _ in range(n):
-        p *= _U10
-    return p
-
-
-@nb.njit(cache=True, inline="always")
-def _put_digits(v: np.uint64, n: int, out: np.ndarray, pos: int) -> None:
-    """The ``n`` decimal digits of ``v`` (zero-padded on the left) at ``out[pos:pos+n]``."""
-    for k in range(n - 1, -1, -1):
-        out[pos + k] = 48 + np.uint8(v % _U10)
-        v //= _U10
-
-
 @nb.njit(cache=True)
-def csv_rows(bits: np.ndarray, text_col: int, text_codes: np.ndarray, texts: np.ndarray,
-             text_starts: np.ndarray, inv_table: np.ndarray, table: np.ndarray,
-             out: np.ndarray) -> int:
-    """The CSV rows of the doubles of IEEE ``bits`` (rows x numeric columns), each as its
-    ``repr``, with a text field at field index ``text_col`` (``texts[text_starts[c]:
-    text_starts[c + 1]]`` for the row's code ``c``), ``,`` between fields and ``\\n`` after
-    each row, into ``out``; returns the number of bytes."""
-    rows, cols = bits.shape
+def csv_rows(bits: np.ndarray, rows: int, text_col: int, text_codes: np.ndarray,
+             texts: np.ndarray, text_starts: np.ndarray, inv_table: np.ndarray,
+             table: np.ndarray, out: np.ndarray) -> int:
+    """The first ``rows`` CSV rows of the doubles of IEEE ``bits`` (numeric columns x at
+    least ``rows``: a column's values are contiguous), each as its ``repr``, with a text
+    field at field index ``text_col`` (``texts[text_starts[c]:text_starts[c + 1]]`` for the
+    row's code ``c = text_codes[r]``), ``,`` between fields and ``\\n`` after each row,
+    into ``out``; returns the number of bytes."""
+    cols = bits.shape[0]
     pos = 0
     for r in range(rows):
-        for f in range(cols + 1):
-            if f > 0:
+        for c in range(cols):
+            if c == text_col:
+                pos = _put_text(text_codes[r], texts, text_starts, out, pos)
                 out[pos] = 44  # ,
                 pos += 1
-            if f == text_col:
-                code = text_codes[r]
-                for b in range(text_starts[code], text_starts[code + 1]):
-                    out[pos] = texts[b]
-                    pos += 1
-            else:
-                pos = write_repr(bits[r, f if f < text_col else f - 1], out, pos, inv_table,
-                                 table)
+            pos = write_repr(bits[c, r], out, pos, inv_table, table)
+            out[pos] = 44
+            pos += 1
+        if text_col == cols:
+            pos = _put_text(text_codes[r], texts, text_starts, out, pos)
+        else:
+            pos -= 1  # no comma after the last field
         out[pos] = 10  # \n
+        pos += 1
+    return pos
+
+
+@nb.njit(cache=True, inline="always")
+def _put_text(code: int, texts: np.ndarray, text_starts: np.ndarray, out: np.ndarray,
+              pos: int) -> int:
+    for b in range(text_starts[code], text_starts[code + 1]):
+        out[pos] = texts[b]
         pos += 1
     return pos
 
@@ -345,12 +448,18 @@ def repr_bytes(values: np.ndarray) -> list[bytes]:
     """``[repr(v).encode() for v in values]`` computed by :func:`write_repr` (the tests'
     handle on the compiled formatter)."""
     bits = np.ascontiguousarray(values, dtype=np.float64).ravel().view(np.uint64)
-    out = np.empty(bits.size * MAX_REPR_BYTES + 1, dtype=np.uint8)
+    out = np.empty(bits.size * MAX_REPR_BYTES + WORD_ROOM, dtype=np.uint8)
     ends = np.zeros(bits.size, dtype=np.int64)
     _repr_each(bits, *pow5_tables(), out, ends)
     text = out[:ends[-1] if bits.size else 0].tobytes()
     starts = [0, *ends[:-1].tolist()]
     return [text[a:b] for a, b in zip(starts, ends.tolist(), strict=True)]
+
+
+CHUNK_ROWS = 1024
+"""Rows formatted per call of :func:`csv_rows` by :func:`write_csv_rows` (~0.7 MB of text
+for the house record: the buffer stays in cache and is written while warm, instead of one
+whole-file buffer of fresh pages copied once more into a ``bytes``)."""
 
 
 def csv_text(values: np.ndarray, text_col: int, texts: list[str]) -> bytes:
@@ -369,9 +478,56 @@ def csv_text(values: np.ndarray, text_col: int, texts: list[str]) -> bytes:
 
 
 def csv_rows_arguments(values: np.ndarray, text_col: int, texts: list[str]) -> tuple[Any, ...]:
-    """The arguments of :func:`csv_rows` for :func:`csv_text` (the output buffer last)."""
-    values = np.ascontiguousarray(values, dtype=np.float64)
+    """The arguments of :func:`csv_rows` for all rows of ``values`` (rows x columns) in one
+    call, as :func:`csv_text` passes them (the output buffer last)."""
+    values = np.asarray(values, dtype=np.float64)
     rows, cols = values.shape
+    codes, blob, starts, longest = text_table(texts, rows, text_col, cols)
+    out = np.empty(rows * row_bytes(cols, longest) + WORD_ROOM, dtype=np.uint8)
+    columns = np.ascontiguousarray(values.T).view(np.uint64)
+    inv, fwd = pow5_tables()
+    return columns, rows, text_col, codes, blob, starts, inv, fwd, out
+
+
+def write_csv_rows(f: BinaryIO, columns: Sequence[np.ndarray], text_col: int,
+                   texts: Sequence[str], chunk_rows: int = CHUNK_ROWS) -> None:
+    """Write to ``f`` the bytes of :func:`csv_text` of the float ``columns`` (each one
+    row per text) and ``texts``, :data:`CHUNK_ROWS` rows at a time: the columns' chunk
+    gathered into one reused array, formatted into one reused buffer, written from it."""
+    from gcs_tools.flight.aot.loader import aot_or
+
+    rows = len(texts)
+    cols = len(columns)
+    if any(len(c) != rows for c in columns):
+        raise ValueError(f"write_csv_rows: columns of {sorted({len(c) for c in columns})} "
+                         f"rows for {rows} texts")
+    codes, blob, starts, longest = text_table(texts, rows, text_col, cols)
+    width = max(1, min(chunk_rows, rows))
+    chunk = np.empty((cols, width), dtype=np.float64)
+    out = np.empty(width * row_bytes(cols, longest) + WORD_ROOM, dtype=np.uint8)
+    view = out.data
+    inv, fwd = pow5_tables()
+    rows_fn = aot_or("csv_rows", csv_rows)
+    bits = chunk.view(np.uint64)
+    for first in range(0, rows, width):
+        n_rows = min(width, rows - first)
+        for j, column in enumerate(columns):
+            chunk[j, :n_rows] = column[first:first + n_rows]
+        n = rows_fn(bits, n_rows, text_col, codes[first:first + n_rows], blob, starts, inv,
+                    fwd, out)
+        f.write(view[:n])
+
+
+def row_bytes(cols: int, longest_text: int) -> int:
+    """The most bytes a row of ``cols`` numbers and a text of ``longest_text`` bytes takes."""
+    return (MAX_REPR_BYTES + 1) * cols + longest_text + 2
+
+
+def text_table(texts: Sequence[str], rows: int, text_col: int, cols: int
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """``(codes, blob, starts, longest)`` of :func:`csv_rows`' text field: each row's code
+    into the sorted distinct texts, their UTF-8 bytes end to end, where each starts (and
+    the end), the longest's length; a text that would need quoting is refused."""
     if len(texts) != rows or not 0 <= text_col <= cols:
         raise ValueError(f"csv_text: {len(texts)} texts for {rows} rows, text column "
                          f"{text_col} of {cols + 1}")
@@ -380,11 +536,8 @@ def csv_rows_arguments(values: np.ndarray, text_col: int, texts: list[str]) -> t
     encoded = [s.encode("utf-8") for s in names]
     if any(b in e for e in encoded for b in (b",", b'"', b"\n", b"\r")):
         raise ValueError("csv_text: a text field would need quoting")
-    codes = np.fromiter((index[s] for s in texts), dtype=np.int64, count=rows)
+    codes = np.fromiter(map(index.__getitem__, texts), dtype=np.int64, count=rows)
     starts = np.zeros(len(names) + 1, dtype=np.int64)
     starts[1:] = np.cumsum([len(e) for e in encoded])
     blob = np.frombuffer(b"".join(encoded) or b"\0", dtype=np.uint8)
-    longest = max((len(e) for e in encoded), default=0)
-    out = np.empty(rows * ((MAX_REPR_BYTES + 1) * cols + longest + 2) + 1, dtype=np.uint8)
-    inv, fwd = pow5_tables()
-    return values.view(np.uint64), text_col, codes, blob, starts, inv, fwd, out
+    return codes, blob, starts, max((len(e) for e in encoded), default=0)
