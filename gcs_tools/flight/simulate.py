@@ -237,9 +237,12 @@ def build_result(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_
                  applied: list[AppliedCommand], specs: list[StepSpec], rows: int,
                  completed: bool) -> SimulationResult:
     """The :class:`SimulationResult` (with metrics) of the first ``rows`` rows."""
-    cols = {c: data[:rows, j].copy() for c, j in _COL.items()
-            if scenario.disturbed or c not in DISTURBED_COLUMNS}
-    w = {f: wire[:rows, j].copy() for j, f in enumerate(WIRE_FIELDS)}
+    # One transposing copy each, the columns rows of it: a copy per column would read the
+    # whole row-major record once per column (41 passes over ~10 MB for 300 s of flight).
+    names = _NUMERIC if scenario.disturbed else _NUMERIC[:len(_NUMERIC) - len(DISTURBED_COLUMNS)]
+    by_column = np.ascontiguousarray(data[:rows, :len(names)].T)
+    cols = dict(zip(names, by_column, strict=True))
+    w = dict(zip(WIRE_FIELDS, np.ascontiguousarray(wire[:rows].T), strict=True))
     r = SimulationResult(scenario, dict(trim_summary), cols, list(modes[:rows]), w,
                          list(applied), list(specs), completed=completed)
     if rows >= 2:
@@ -687,9 +690,8 @@ def write_outputs(result: SimulationResult, out_dir: str | Path, figures: bool =
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(result, out / "timeseries.csv")
-    with (out / "metrics.json").open("w", encoding="utf-8") as f:
-        json.dump(_json_clean(result.metrics), f, indent=2, allow_nan=False)
-        f.write("\n")
+    text = json.dumps(_json_clean(result.metrics), indent=2, allow_nan=False)
+    (out / "metrics.json").write_text(text + "\n", encoding="utf-8")
     if figures and result.rows >= 2:
         write_figures(result, out)
     return out
