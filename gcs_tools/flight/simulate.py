@@ -685,13 +685,13 @@ def write_csv(result: SimulationResult, path: Path) -> None:
 def write_outputs(result: SimulationResult, out_dir: str | Path, figures: bool = True) -> Path:
     """Write ``timeseries.csv``, ``metrics.json`` and (unless ``figures`` is False) the PNG
     figures into ``out_dir``."""
-    from gcs_tools.flight.figures import write_figures
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(result, out / "timeseries.csv")
     text = json.dumps(_json_clean(result.metrics), indent=2, allow_nan=False)
     (out / "metrics.json").write_text(text + "\n", encoding="utf-8")
     if figures and result.rows >= 2:
+        from gcs_tools.flight.figures import write_figures
+
         write_figures(result, out)
     return out
