@@ -17,14 +17,15 @@ on exact ties, bounds included for even mantissas, as ``dtoa`` mode 0). The test
 byte equal to ``repr`` on edge values (zeros, subnormals, the largest double, powers of ten
 and two around the layout switches at 1e-4 and 1e16) and on random bit patterns.
 
-Speed (~45 ns a number of the house record, against ~100 ns for the first version and
-~1 us for ``repr``): :func:`_mul_shift64` is an LLVM intrinsic on ``i128`` (numba has no
-128-bit integer type; the ``HAS_UINT128`` form of ``ryu/d2s.c``), the common case removes
-two digits at a time (``d2s.c``), integers below 2^53 skip Ryu (``d2d_small_int``), digits
-are made eight at a time in one 64-bit word (:func:`_eight_digits`) and stored as one word
-(:func:`_store_word`), and everything is inlined into the row loop (a call would pass, as
-struct members, four arrays per number). Every integer here is ``uint64`` on purpose (numba,
-as NumPy, turns ``uint64`` mixed with ``int64`` into ``float64``).
+Speed (~47 ns a number of a 300 s flight's record, against ~100 ns for the first version
+of this module and ~1.3 us for ``csv.writer`` with ``repr``): :func:`_mul_shift64` is an
+LLVM intrinsic on ``i128`` (numba has no 128-bit integer type; the ``HAS_UINT128`` form of
+``ryu/d2s.c``), the common case removes two digits at a time (``d2s.c``), integers below
+2^53 skip Ryu (``d2d_small_int``), digits are made eight at a time in one 64-bit word
+(:func:`_eight_digits`) and stored as one word (:func:`_store_word`), and everything is
+inlined into the row loop (a call would pass, as struct members, four arrays per number).
+Every integer here is ``uint64`` on purpose (numba, as NumPy, turns ``uint64`` mixed with
+``int64`` into ``float64``).
 """
 
 from __future__ import annotations
@@ -267,7 +268,8 @@ def _decimal_length(v: np.uint64) -> int:
 @nb.intrinsic
 def _store_word(typingctx, out, pos, word):  # noqa: ARG001 - numba's intrinsic signature
     """Store the 64-bit ``word`` at ``out[pos:pos+8]`` (a ``uint8`` array), unaligned, in the
-    machine's byte order (x86-64: little-endian, the low byte at ``out[pos]``)."""
+    machine's byte order: little-endian on every platform numba targets (x86-64, AArch64,
+    ppc64le), the low byte at ``out[pos]``."""
     from llvmlite import ir  # typing time only (numba is imported then)
     from numba.core import types
 

@@ -670,8 +670,8 @@ def write_csv(result: SimulationResult, path: Path) -> None:
 
     The bytes of ``csv.writer`` (comma, ``\\n``; no field needs quoting: floats and mode
     names) with ``repr`` of each float, written by the compiled formatter
-    :func:`gcs_tools.flight.float_text.write_csv_rows` (byte for byte ``repr``; ~50x faster
-    than a million ``repr`` calls)."""
+    :func:`gcs_tools.flight.float_text.write_csv_rows` (byte for byte ``repr``; ~0.06 s of
+    CPU for the 30,001 rows of a 300 s flight, ~1.3 s with ``csv.writer`` and ``repr``)."""
     from gcs_tools.flight.float_text import write_csv_rows
 
     header = COLUMNS + (DISTURBED_COLUMNS if result.scenario.disturbed else ())
