@@ -237,9 +237,12 @@ def build_result(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_
                  applied: list[AppliedCommand], specs: list[StepSpec], rows: int,
                  completed: bool) -> SimulationResult:
     """The :class:`SimulationResult` (with metrics) of the first ``rows`` rows."""
-    cols = {c: data[:rows, j].copy() for c, j in _COL.items()
-            if scenario.disturbed or c not in DISTURBED_COLUMNS}
-    w = {f: wire[:rows, j].copy() for j, f in enumerate(WIRE_FIELDS)}
+    # One transposing copy each, the columns rows of it: a copy per column would read the
+    # whole row-major record once per column (41 passes over ~10 MB for 300 s of flight).
+    names = _NUMERIC if scenario.disturbed else _NUMERIC[:len(_NUMERIC) - len(DISTURBED_COLUMNS)]
+    by_column = np.ascontiguousarray(data[:rows, :len(names)].T)
+    cols = dict(zip(names, by_column, strict=True))
+    w = dict(zip(WIRE_FIELDS, np.ascontiguousarray(wire[:rows].T), strict=True))
     r = SimulationResult(scenario, dict(trim_summary), cols, list(modes[:rows]), w,
                          list(applied), list(specs), completed=completed)
     if rows >= 2:
@@ -667,33 +670,28 @@ def write_csv(result: SimulationResult, path: Path) -> None:
 
     The bytes of ``csv.writer`` (comma, ``\\n``; no field needs quoting: floats and mode
     names) with ``repr`` of each float, written by the compiled formatter
-    :func:`gcs_tools.flight.float_text.csv_text` (byte for byte ``repr``; ~30x faster than
-    a million ``repr`` calls)."""
-    from gcs_tools.flight.float_text import csv_text
+    :func:`gcs_tools.flight.float_text.write_csv_rows` (byte for byte ``repr``; ~0.06 s of
+    CPU for the 30,001 rows of a 300 s flight, ~1.3 s with ``csv.writer`` and ``repr``)."""
+    from gcs_tools.flight.float_text import write_csv_rows
 
     header = COLUMNS + (DISTURBED_COLUMNS if result.scenario.disturbed else ())
     rows = result.rows
-    numeric = [c for c in header if c != "mode"]
-    values = np.empty((rows, len(numeric)))
-    for j, c in enumerate(numeric):
-        values[:, j] = result.columns[c][:rows]
-    body = csv_text(values, header.index("mode"), list(result.modes[:rows]))
+    columns = [result.columns[c][:rows] for c in header if c != "mode"]
     with path.open("wb") as f:
         f.write((",".join(header) + "\n").encode("utf-8"))
-        f.write(body)
+        write_csv_rows(f, columns, header.index("mode"), result.modes[:rows])
 
 
 def write_outputs(result: SimulationResult, out_dir: str | Path, figures: bool = True) -> Path:
     """Write ``timeseries.csv``, ``metrics.json`` and (unless ``figures`` is False) the PNG
     figures into ``out_dir``."""
-    from gcs_tools.flight.figures import write_figures
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(result, out / "timeseries.csv")
-    with (out / "metrics.json").open("w", encoding="utf-8") as f:
-        json.dump(_json_clean(result.metrics), f, indent=2, allow_nan=False)
-        f.write("\n")
+    text = json.dumps(_json_clean(result.metrics), indent=2, allow_nan=False)
+    (out / "metrics.json").write_text(text + "\n", encoding="utf-8")
     if figures and result.rows >= 2:
+        from gcs_tools.flight.figures import write_figures
+
         write_figures(result, out)
     return out
