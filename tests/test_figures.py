@@ -114,3 +114,37 @@ def test_reused_figure_draws_each_file_as_a_fresh_one(tmp_path: Path) -> None:
     render_figures([specs[1]], alone)  # load_factor, drawn after attitude in the set
     with Image.open(written[1]) as a, Image.open(alone / specs[1].file) as b:
         assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
+def _offset_spec() -> figures.FigureSpec:
+    """Panels whose labels need matplotlib's offset texts: a time axis far from zero
+    ("+1e5"), a small swing on a large value ("+4.5e3"), a tiny one ("1e-6"), negatives."""
+    t = 1e5 + np.arange(3001) * 0.01
+    wave = np.sin(t / 3.0)
+    return figures.FigureSpec("offsets.png", "offsets", t, (
+        figures.Panel("altitude [m]", (figures.Trace("H", 4500.0 + 1e-3 * wave, "C0", 1.2),)),
+        figures.Panel("tiny [-]", (figures.Trace("e", 1e-6 * wave, "C3", 1.0, "--"),)),
+        figures.Panel("beta [deg]", (figures.Trace("beta", -0.25 + 0.1 * wave, "k", 0.9, ":"),))))
+
+
+def test_ticks_draw_what_matplotlibs_axis_draws(tmp_path: Path) -> None:
+    specs = [*figure_specs(_result(disturbed=False))[:2], _offset_spec()]
+    light, reference = figures._Sheet(), figures._Sheet()
+    for ax, ticks in zip(reference.axes, reference.ticks, strict=True):
+        ticks.set_visible(False)  # matplotlib's own Axis, as the figures had it before
+        ax.xaxis.set_visible(True)
+        ax.yaxis.set_visible(True)
+        ax.grid(True, lw=0.4, alpha=0.6)
+    for spec in specs:
+        rows = len(spec.panels)
+        for i, ax in enumerate(reference.axes):
+            ax.xaxis.set_tick_params(labelbottom=i == rows - 1)
+        light.draw(spec, tmp_path / f"light-{spec.file}")
+        reference.draw(spec, tmp_path / f"ref-{spec.file}")
+        assert np.asarray(reference.axes[rows - 1].xaxis.get_majorticklocs()).size >= 3
+        with Image.open(tmp_path / f"light-{spec.file}") as a, \
+                Image.open(tmp_path / f"ref-{spec.file}") as b:
+            assert np.array_equal(np.asarray(a), np.asarray(b)), spec.file
+    offsets = [ax.yaxis.major.formatter.get_offset() for ax in light.axes[:3]]
+    assert offsets[0] and offsets[1] and not offsets[2]
+    assert light.axes[2].xaxis.major.formatter.get_offset()

@@ -234,15 +234,17 @@ class _Sheet:
         from matplotlib.figure import Figure
         from matplotlib.transforms import ScaledTranslation
 
+        from gcs_tools.flight.figure_ticks import AxesTicks
+
         self.fig = Figure(figsize=(WIDTH_IN, ROW_HEIGHT_IN * MAX_ROWS + _EXTRA_HEIGHT_IN),
                           dpi=DPI)
         FigureCanvasAgg(self.fig)
         self.axes: list[Any] = []
+        self.ticks: list[AxesTicks] = []
         for _ in range(MAX_ROWS):
             ax = self.fig.add_axes((0.0, 0.0, 1.0, 1.0),
                                    sharex=self.axes[0] if self.axes else None)
-            ax.grid(True, lw=0.4, alpha=0.6)
-            ax.tick_params(labelsize=8)
+            self.ticks.append(AxesTicks(ax, label_pt=8.0, grid_width_pt=0.4, grid_alpha=0.6))
             # Labels at fixed offsets from the axes (matplotlib's automatic placement
             # measures every tick label a second time at each draw).
             ax.yaxis.set_label_coords(0.0, 0.5, transform=ax.transAxes + ScaledTranslation(
@@ -271,7 +273,7 @@ class _Sheet:
             ax.set_position((m["left"] / WIDTH_IN, bottom_in / height_in,
                              1.0 - (m["left"] + m["right"]) / WIDTH_IN, axes_in / height_in))
             last = i == rows - 1
-            ax.xaxis.set_tick_params(labelbottom=last)
+            self.ticks[i].x_labels = last
             ax.set_xlabel("t [s]" if last else "", fontsize=9)
         return self.axes[:rows]
 
