@@ -238,7 +238,7 @@ class _Sheet:
 
         self.fig = Figure(figsize=(WIDTH_IN, ROW_HEIGHT_IN * MAX_ROWS + _EXTRA_HEIGHT_IN),
                           dpi=DPI)
-        FigureCanvasAgg(self.fig)
+        self.canvas = FigureCanvasAgg(self.fig)
         self.axes: list[Any] = []
         self.ticks: list[AxesTicks] = []
         for _ in range(MAX_ROWS):
@@ -279,6 +279,11 @@ class _Sheet:
 
     def draw(self, spec: FigureSpec, path: Path) -> None:
         """Draw ``spec`` and write it as the PNG ``path``."""
+        write_png(self.render(spec), path)
+
+    def render(self, spec: FigureSpec) -> Any:
+        """Draw ``spec``; returns its pixels as a PIL RGB image (a copy: the canvas is
+        drawn again for the next file)."""
         axes = self._layout(len(spec.panels), spec.title)
         t = spec.t
         span = float(t[-1] - t[0]) or 1.0
@@ -292,20 +297,48 @@ class _Sheet:
                         color=tr.color, label=tr.label)
             ax.set_ylabel(panel.ylabel, fontsize=9)
             ax.legend(fontsize=7, loc="best")
-        self.fig.savefig(path, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        canvas = self.canvas
+        canvas.draw()
+        from PIL import Image
+
+        # The figure is opaque (white face, like savefig's): RGB is the same picture as
+        # matplotlib's RGBA PNG with a quarter less to filter and compress.
+        pixels = canvas.buffer_rgba()  # rows top down
+        height_px, width_px = pixels.shape[:2]
+        return Image.frombuffer("RGBA", (width_px, height_px), pixels, "raw", "RGBA", 0,
+                                1).convert("RGB")
+
+
+def write_png(image: Any, path: Path) -> None:
+    """Write the PIL ``image`` as the PNG ``path`` at :data:`PNG_COMPRESS_LEVEL`, with the
+    resolution and ``Software`` text that matplotlib's ``savefig`` writes."""
+    import matplotlib
+    from PIL.PngImagePlugin import PngInfo
+
+    info = PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                  "https://matplotlib.org/")
+    image.save(path, format="png", compress_level=PNG_COMPRESS_LEVEL, dpi=(DPI, DPI),
+               pnginfo=info)
 
 
 def render_figures(specs: list[FigureSpec], out_dir: Path) -> list[Path]:
     """Write ``specs`` as PNGs into ``out_dir`` (one figure, laid out again for each);
     returns their paths."""
-    sheet = _Sheet()
-    written = []
+    from concurrent.futures import ThreadPoolExecutor
+
     for spec in specs:
         if not 1 <= len(spec.panels) <= MAX_ROWS:
             raise ValueError(f"{spec.file}: {len(spec.panels)} panels (1 to {MAX_ROWS})")
-        path = out_dir / spec.file
-        sheet.draw(spec, path)
-        written.append(path)
+    sheet = _Sheet()
+    written = [out_dir / spec.file for spec in specs]
+    # PIL's PNG encoder releases the GIL: each file is filtered, compressed and written in
+    # this thread while the next one is drawn (the wall time, not the CPU time, drops).
+    with ThreadPoolExecutor(max_workers=1) as writer:
+        pending = [writer.submit(write_png, sheet.render(spec), path)
+                   for spec, path in zip(specs, written, strict=True)]
+        for job in pending:
+            job.result()  # a failed write raises here
     return written
 
 
