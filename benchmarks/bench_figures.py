@@ -10,7 +10,9 @@ in CPU seconds, the two parts of the figure step: importing matplotlib (its figu
 canvas) and :func:`gcs_tools.flight.figures.write_figures` (laying out, drawing and writing
 the five PNGs). Prints the medians: (a), (b), (b) - (a) and the parts of (c), CPU and wall.
 CPU is the figure to read on a loaded machine (a loaded machine stretches the wall time much
-more); the step is measured warm (numba's cache and ``.pyc`` written by a first run).
+more); CPU counts every thread (the PNG writer thread too), so a wall time below the CPU time
+is work done in parallel. The step is measured warm (numba's cache and ``.pyc`` written by a
+first run).
 """
 
 from __future__ import annotations
@@ -36,13 +38,14 @@ preload_blas_for_numba()
 from gcs_tools.flight.scenario import load_scenario
 from gcs_tools.flight.simulate import simulate
 result = simulate(load_scenario(sys.argv[1]))
-c0 = time.process_time()
+c0, w0 = time.process_time(), time.perf_counter()
 import matplotlib.figure, matplotlib.backends.backend_agg
-c1 = time.process_time()
+c1, w1 = time.process_time(), time.perf_counter()
 from gcs_tools.flight.figures import write_figures
 files = write_figures(result, Path(sys.argv[2]))
-c2 = time.process_time()
-print(json.dumps({"import": c1 - c0, "draw": c2 - c1, "files": len(files)}))
+c2, w2 = time.process_time(), time.perf_counter()
+print(json.dumps({"import": [w1 - w0, c1 - c0], "draw": [w2 - w1, c2 - c1],
+                  "files": len(files)}))
 """
 
 
@@ -76,8 +79,8 @@ def main() -> None:
             runs["b"].append(timed(plain)[:2])
             parts = json.loads(timed(inproc)[2])
             assert parts["files"] == 5, parts
-            runs["import"].append((parts["import"], parts["import"]))
-            runs["draw"].append((parts["draw"], parts["draw"]))
+            runs["import"].append(tuple(parts["import"]))
+            runs["draw"].append(tuple(parts["draw"]))
     med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
            for k, v in runs.items()}
     print(f"300 s flight ({SCENARIO.name}), medians of {args.repeats}:")
@@ -85,9 +88,10 @@ def main() -> None:
     print(f"f16-gcs simulate (figures)    : {med['b'][0]:5.2f} s wall, CPU {med['b'][1]:5.2f} s")
     print(f"difference, the figure step   : {med['b'][0] - med['a'][0]:5.2f} s wall, "
           f"CPU {med['b'][1] - med['a'][1]:5.2f} s (goal <= 1 s)")
-    step = med["import"][1] + med["draw"][1]
-    print(f"in-process figure step, CPU   : {step:5.2f} s = matplotlib import "
-          f"{med['import'][1]:.2f} s + write_figures {med['draw'][1]:.2f} s (5 PNGs)")
+    for i, what in ((1, "CPU "), (0, "wall")):
+        step = med["import"][i] + med["draw"][i]
+        print(f"in-process figure step, {what}  : {step:5.2f} s = matplotlib import "
+              f"{med['import'][i]:.2f} s + write_figures {med['draw'][i]:.2f} s (5 PNGs)")
 
 
 if __name__ == "__main__":
