@@ -19,11 +19,22 @@ Made for speed on long records (a 300 s flight is 30,001 samples per line):
   Visualization-Oriented Time Series Data Aggregation", PVLDB 7(10), 2014: per pixel column
   of the plot, the first, last, smallest and largest samples, at most four points per column
   for a line that rasterizes like the full one (its peaks and gaps included);
-- the PNGs are written with zlib level 1 (:data:`PNG_COMPRESS_LEVEL`).
+- the ticks, grid lines and tick labels of each axes are drawn by
+  :class:`gcs_tools.flight.figure_ticks.AxesTicks` (matplotlib's own locator, formatter,
+  transforms and tick markers; one grid line and one marker line per axis, pooled label
+  texts, nothing measured; the same pixels as matplotlib's axis drawing, tested) instead of
+  matplotlib's five artists per tick, made on first use, each label measured before it is
+  drawn;
+- the PNGs are taken from the canvas as RGB (the figure is opaque: the same pixels as
+  ``savefig``'s RGBA) and written with zlib level 1 (:data:`PNG_COMPRESS_LEVEL`) in a writer
+  thread while the next file is drawn (PIL's encoder releases the GIL).
 
-The figure step of a 300 s flight (``benchmarks/bench_figures.py``) is then matplotlib's
-import (~1.8 G instructions, fixed) plus :func:`write_figures` (2.8-3.1 G, against 4.3 G for
-the previous figure-per-file code; counted with ``valgrind --tool=cachegrind``).
+What is left is mostly matplotlib's text (~1 ms per label, ~170 labels for five files: font
+lookup, layout and hinted glyph rendering in ``ft2font``) and its import. The figure step of
+a 300 s flight (``benchmarks/bench_figures.py``) is matplotlib's import (~1.9 G instructions,
+fixed) plus :func:`write_figures` (2.5 G now; 3.1 G before these ticks and the RGB writer,
+4.3 G for the first figure-per-file code; counted with ``valgrind --tool=cachegrind``, where
+PIL's PNG filter, ~0.8 G, weighs more than its ~15 ms per file).
 """
 
 from __future__ import annotations
