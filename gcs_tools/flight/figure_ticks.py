@@ -3,20 +3,21 @@
 Matplotlib's :class:`~matplotlib.axis.Axis` draws each tick as five artists (grid line, two
 tick marks, two labels) that it creates on first use and lays out by measuring every label
 (``Axis._get_ticklabel_bboxes``) before drawing it: for the figures of a 300 s flight that
-was ~60 % of the drawing (profiled: 82 ticks made, ~600 ``Line2D`` drawn). :class:`AxesTicks`
-draws the same thing from the same pieces, matplotlib's own locator and formatter, text
-transforms and tick markers, but all grid lines of an axis as one NaN-separated line, all
-its tick marks as one marker line, one pooled text per label, and nothing measured (the axis
-labels sit at fixed offsets). Only the default look of a linear 2-D axes is reproduced:
-ticks out on the left and bottom, major ticks only, labels left and below
-(``tests/test_figures.py`` holds its pixels to matplotlib's axis drawing).
+was ~60 % of the drawing (profiled: 82 ticks made, ~600 ``Line2D`` drawn), about half of it
+the labels' text, which stays. :class:`AxesTicks` draws the same thing from the same
+pieces, matplotlib's own locator and formatter, text transforms and tick markers, but all
+grid lines of an axis as one NaN-separated line, all its tick marks as one marker line, one
+pooled text per label, and nothing measured (the axis labels sit at fixed offsets). Only
+the default look of a linear 2-D axes is reproduced: ticks out on the left and bottom,
+major ticks only, labels left and below (``tests/test_figures.py`` holds its pixels to
+matplotlib's axis drawing).
 
 Imports matplotlib: import this module only where figures are drawn.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import matplotlib as mpl
 import numpy as np
@@ -33,6 +34,18 @@ OFFSET_TEXT_PAD_PT = 3.0
 (matplotlib's ``Axis.OFFSETTEXTPAD``)."""
 
 
+class _AxisParts(NamedTuple):
+    """What draws one axis: matplotlib's axis (locator, formatter, label, offset text), its
+    grid lines and tick marks as one line each, the pooled tick label texts and their
+    (transform, vertical, horizontal alignment)."""
+
+    axis: Any
+    grid: Line2D
+    marks: Line2D
+    labels: list[Text]
+    text_transform: Any
+
+
 class AxesTicks(Artist):
     """The x and y ticks (marks, grid lines, labels), the axis labels and offset texts of
     ``ax``, whose own axes (``ax.xaxis``, ``ax.yaxis``) are hidden; drawn at matplotlib's
@@ -47,7 +60,7 @@ class AxesTicks(Artist):
         self.x_labels = True
         """Draw the x tick labels and the x offset text (``labelbottom``)."""
         self._label_pt = label_pt
-        self._parts: dict[str, tuple[Any, Line2D, Line2D, list[Text], Any, float]] = {}
+        self._parts: dict[str, _AxisParts] = {}
         rc: Any = mpl.rcParams  # keys built per axis ("xtick." / "ytick.")
         for name in ("x", "y"):
             x = name == "x"
@@ -68,7 +81,7 @@ class AxesTicks(Artist):
             text = (ax.get_xaxis_text1_transform if x else ax.get_yaxis_text1_transform)(pad_pt)
             for a in (grid, marks):
                 a.set_figure(ax.figure)
-            self._parts[name] = (axis, grid, marks, [], text, pad_pt)
+            self._parts[name] = _AxisParts(axis, grid, marks, [], text)
         self._label_color = {  # "inherit": the tick colour, as ``Tick`` takes it
             name: rc[f"{name}tick.color"] if rc[f"{name}tick.labelcolor"] == "inherit"
             else rc[f"{name}tick.labelcolor"] for name in ("x", "y")}
@@ -79,7 +92,8 @@ class AxesTicks(Artist):
 
     def _tick_label(self, name: str, k: int) -> Text:
         """The ``k``-th pooled tick label text of axis ``name``."""
-        _, _, _, pool, (trans, va, ha), _ = self._parts[name]
+        pool = self._parts[name].labels
+        trans, va, ha = self._parts[name].text_transform
         while len(pool) <= k:
             label = Text(0.0, 0.0, fontsize=self._label_pt, color=self._label_color[name],
                          verticalalignment=va, horizontalalignment=ha, transform=trans)
@@ -88,7 +102,7 @@ class AxesTicks(Artist):
         return pool[k]
 
     def _draw_axis(self, renderer: Any, name: str) -> None:
-        axis, grid, marks, _, _, _ = self._parts[name]
+        axis, grid, marks = self._parts[name][:3]
         locs = np.asarray(axis.get_majorticklocs(), dtype=float)
         texts = axis.major.formatter.format_ticks(locs)  # all of them: the offset depends
         lo, hi = sorted(axis.get_view_interval())
@@ -122,13 +136,13 @@ class AxesTicks(Artist):
     def _draw_offset(self, renderer: Any, name: str, offset: str, n_labels: int) -> None:
         """The formatter's offset text where ``Axis._update_offset_text_position`` puts it:
         above the y axis, below the x tick labels."""
-        axis = self._parts[name][0]
+        axis = self._parts[name].axis
         pad_px = OFFSET_TEXT_PAD_PT * self.ax.figure.dpi / 72.0
         x, _ = axis.offsetText.get_position()
         if name == "y":
             y = self.ax.bbox.ymax + pad_px
         else:
-            pool = self._parts["x"][3][:n_labels]
+            pool = self._parts["x"].labels[:n_labels]
             bottom = min((t.get_window_extent(renderer).y0 for t in pool),
                          default=self.ax.bbox.ymin)
             y = bottom - pad_px
