@@ -19,11 +19,22 @@ Made for speed on long records (a 300 s flight is 30,001 samples per line):
   Visualization-Oriented Time Series Data Aggregation", PVLDB 7(10), 2014: per pixel column
   of the plot, the first, last, smallest and largest samples, at most four points per column
   for a line that rasterizes like the full one (its peaks and gaps included);
-- the PNGs are written with zlib level 1 (:data:`PNG_COMPRESS_LEVEL`).
+- the ticks, grid lines and tick labels of each axes are drawn by
+  :class:`gcs_tools.flight.figure_ticks.AxesTicks` (matplotlib's own locator, formatter,
+  transforms and tick markers; one grid line and one marker line per axis, pooled label
+  texts, nothing measured; the same pixels as matplotlib's axis drawing, tested) instead of
+  matplotlib's five artists per tick, made on first use, each label measured before it is
+  drawn;
+- the PNGs are taken from the canvas as RGB (the figure is opaque: the same pixels as
+  ``savefig``'s RGBA) and written with zlib level 1 (:data:`PNG_COMPRESS_LEVEL`) in a writer
+  thread while the next file is drawn (PIL's encoder releases the GIL).
 
-The figure step of a 300 s flight (``benchmarks/bench_figures.py``) is then matplotlib's
-import (~1.8 G instructions, fixed) plus :func:`write_figures` (2.8-3.1 G, against 4.3 G for
-the previous figure-per-file code; counted with ``valgrind --tool=cachegrind``).
+What is left is mostly matplotlib's text (~1 ms per label, ~170 labels for five files: font
+lookup, layout and hinted glyph rendering in ``ft2font``) and its import. The figure step of
+a 300 s flight (``benchmarks/bench_figures.py``) is matplotlib's import (~1.9 G instructions,
+fixed) plus :func:`write_figures` (2.5 G now; 3.1 G before these ticks and the RGB writer,
+4.3 G for the first figure-per-file code; counted with ``valgrind --tool=cachegrind``, where
+PIL's PNG filter, ~0.8 G, weighs more than its ~15 ms per file).
 """
 
 from __future__ import annotations
@@ -234,15 +245,17 @@ class _Sheet:
         from matplotlib.figure import Figure
         from matplotlib.transforms import ScaledTranslation
 
+        from gcs_tools.flight.figure_ticks import AxesTicks
+
         self.fig = Figure(figsize=(WIDTH_IN, ROW_HEIGHT_IN * MAX_ROWS + _EXTRA_HEIGHT_IN),
                           dpi=DPI)
-        FigureCanvasAgg(self.fig)
+        self.canvas = FigureCanvasAgg(self.fig)
         self.axes: list[Any] = []
+        self.ticks: list[AxesTicks] = []
         for _ in range(MAX_ROWS):
             ax = self.fig.add_axes((0.0, 0.0, 1.0, 1.0),
                                    sharex=self.axes[0] if self.axes else None)
-            ax.grid(True, lw=0.4, alpha=0.6)
-            ax.tick_params(labelsize=8)
+            self.ticks.append(AxesTicks(ax, label_pt=8.0, grid_width_pt=0.4, grid_alpha=0.6))
             # Labels at fixed offsets from the axes (matplotlib's automatic placement
             # measures every tick label a second time at each draw).
             ax.yaxis.set_label_coords(0.0, 0.5, transform=ax.transAxes + ScaledTranslation(
@@ -271,12 +284,17 @@ class _Sheet:
             ax.set_position((m["left"] / WIDTH_IN, bottom_in / height_in,
                              1.0 - (m["left"] + m["right"]) / WIDTH_IN, axes_in / height_in))
             last = i == rows - 1
-            ax.xaxis.set_tick_params(labelbottom=last)
+            self.ticks[i].x_labels = last
             ax.set_xlabel("t [s]" if last else "", fontsize=9)
         return self.axes[:rows]
 
     def draw(self, spec: FigureSpec, path: Path) -> None:
         """Draw ``spec`` and write it as the PNG ``path``."""
+        write_png(self.render(spec), path)
+
+    def render(self, spec: FigureSpec) -> Any:
+        """Draw ``spec``; returns its pixels as a PIL RGB image (a copy: the canvas is
+        drawn again for the next file)."""
         axes = self._layout(len(spec.panels), spec.title)
         t = spec.t
         span = float(t[-1] - t[0]) or 1.0
@@ -290,20 +308,48 @@ class _Sheet:
                         color=tr.color, label=tr.label)
             ax.set_ylabel(panel.ylabel, fontsize=9)
             ax.legend(fontsize=7, loc="best")
-        self.fig.savefig(path, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        canvas = self.canvas
+        canvas.draw()
+        from PIL import Image
+
+        # The figure is opaque (white face, like savefig's): RGB is the same picture as
+        # matplotlib's RGBA PNG with a quarter less to filter and compress.
+        pixels = canvas.buffer_rgba()  # rows top down
+        height_px, width_px = pixels.shape[:2]
+        return Image.frombuffer("RGBA", (width_px, height_px), pixels, "raw", "RGBA", 0,
+                                1).convert("RGB")
+
+
+def write_png(image: Any, path: Path) -> None:
+    """Write the PIL ``image`` as the PNG ``path`` at :data:`PNG_COMPRESS_LEVEL`, with the
+    resolution and ``Software`` text that matplotlib's ``savefig`` writes."""
+    import matplotlib
+    from PIL.PngImagePlugin import PngInfo
+
+    info = PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                  "https://matplotlib.org/")
+    image.save(path, format="png", compress_level=PNG_COMPRESS_LEVEL, dpi=(DPI, DPI),
+               pnginfo=info)
 
 
 def render_figures(specs: list[FigureSpec], out_dir: Path) -> list[Path]:
     """Write ``specs`` as PNGs into ``out_dir`` (one figure, laid out again for each);
     returns their paths."""
-    sheet = _Sheet()
-    written = []
+    from concurrent.futures import ThreadPoolExecutor
+
     for spec in specs:
         if not 1 <= len(spec.panels) <= MAX_ROWS:
             raise ValueError(f"{spec.file}: {len(spec.panels)} panels (1 to {MAX_ROWS})")
-        path = out_dir / spec.file
-        sheet.draw(spec, path)
-        written.append(path)
+    sheet = _Sheet()
+    written = [out_dir / spec.file for spec in specs]
+    # PIL's PNG encoder releases the GIL: each file is filtered, compressed and written in
+    # this thread while the next one is drawn (the wall time, not the CPU time, drops).
+    with ThreadPoolExecutor(max_workers=1) as writer:
+        pending = [writer.submit(write_png, sheet.render(spec), path)
+                   for spec, path in zip(specs, written, strict=True)]
+        for job in pending:
+            job.result()  # a failed write raises here
     return written
 
 
