@@ -63,11 +63,11 @@ def _simulate(args: argparse.Namespace) -> int:
     from gcs_tools.flight.startup import preload_blas_for_numba
 
     stamps = getattr(args, "stamps", None)
-    from gcs_tools.flight.scenario import ScenarioError, load_scenario
+    from gcs_tools.flight.scenario_plain import ScenarioError, load_for_simulate
     from gcs_tools.flight.simulate import SimulationError, runs_numba, simulate, write_outputs
 
-    try:
-        scenario = load_scenario(args.scenario)
+    try:  # a plain still-air scenario without pydantic; anything else by the models
+        scenario = load_for_simulate(args.scenario)
         if runs_numba(scenario):  # before numba's first call: numba without scipy.linalg
             preload_blas_for_numba()
         _stamp(stamps, "loaded")

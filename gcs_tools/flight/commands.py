@@ -16,11 +16,14 @@ the autopilot's endpoint build it. An altitude without a climb rate goes as
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from gcs_tools.flight.scenario import AfterStep, CommandStep, resolve_alpha
+from gcs_tools.flight.scenario_plain import PlainStep, resolve_alpha
+
+if TYPE_CHECKING:  # the pydantic models: imported by what reads a scenario, not here
+    from gcs_tools.flight.scenario import AfterStep, CommandStep
 
 __all__ = ["entry_commands", "f32", "setup_commands", "wire_command"]
 
@@ -34,7 +37,8 @@ def _f32(v: float) -> float:
     return float(np.float32(v))
 
 
-def entry_commands(step: CommandStep | AfterStep, index: int, alpha_ref_deg: float) -> list[Any]:
+def entry_commands(step: CommandStep | AfterStep | PlainStep, index: int, alpha_ref_deg: float
+                   ) -> list[Any]:
     """The typed handler commands of scenario entry ``index``; ``alpha_delta_deg`` is added
     to ``alpha_ref_deg`` (the trim alpha offline, the alpha at the start of a live run)
     and checked against the envelope (``ScenarioError``)."""

@@ -89,27 +89,38 @@ from pydantic import (
     model_validator,
 )
 
+from gcs_tools.flight.scenario_plain import (  # the format's envelope, without pydantic
+    AIRSPEED_MAX_MPS,
+    AIRSPEED_MIN_MPS,
+    ALPHA_MAX_DEG,
+    ALPHA_MIN_DEG,
+    ALTITUDE_MAX_M,
+    ALTITUDE_MIN_M,
+    BETA_MAX_DEG,
+    CLIMB_RATE_MAX_MPS,
+    DURATION_MAX_S,
+    MODE_NAMES,
+    NZ_MAX_G,
+    NZ_MIN_G,
+    ROLL_MAX_DEG,
+    TARGET_KEYS,
+    TURN_RATE_MAX_DEG_S,
+    ScenarioError,
+    check_params,
+    read_document,
+    resolve_alpha,
+)
 from sitl.environment import Disturbances, Environment, Uncertainty
 
-# Envelope of the scenario format (boundary units, as the file is written).
-ALPHA_MIN_DEG, ALPHA_MAX_DEG = -10.0, 30.0
-BETA_MAX_DEG = 10.0
-ROLL_MAX_DEG = 80.0
-NZ_MIN_G, NZ_MAX_G = -3.0, 9.0
-ALTITUDE_MIN_M, ALTITUDE_MAX_M = 100.0, 15000.0
-AIRSPEED_MIN_MPS, AIRSPEED_MAX_MPS = 80.0, 400.0
-CLIMB_RATE_MAX_MPS = 100.0
-TURN_RATE_MAX_DEG_S = 30.0
-"""Fastest trim turn [deg/s] (``sitl.trim.TrimTarget``'s bound)."""
-DURATION_MAX_S = 3600.0
-"""Longest offline run [s] (an hour at 100 Hz is 360k rows: anything longer is a typo)."""
+__all__ = ["AIRSPEED_MAX_MPS", "AIRSPEED_MIN_MPS", "ALPHA_MAX_DEG", "ALPHA_MIN_DEG",
+           "ALTITUDE_MAX_M", "ALTITUDE_MIN_M", "BETA_MAX_DEG", "CLIMB_RATE_MAX_MPS",
+           "DURATION_MAX_S", "MODE_NAMES", "NZ_MAX_G", "NZ_MIN_G", "ROLL_MAX_DEG",
+           "TARGET_KEYS", "TELEMETRY_FIELDS", "TURN_RATE_MAX_DEG_S", "AfterStep", "Aircraft",
+           "CommandStep", "Condition", "Expectation", "Scenario", "ScenarioError",
+           "TrimCondition", "WaitStep", "check_params", "format_validation_error",
+           "load_scenario", "parse_scenario", "resolve_alpha"]
 
-MODE_NAMES = ("ATTITUDE", "PILOT", "AUTOPILOT")
-"""Modes a scenario may select (``autopilot.protocol.CustomMode`` names)."""
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be flown; the message names the entry and the field."""
+_check_params = check_params  # its name here before it moved (the campaign's spec uses it)
 
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
@@ -216,7 +227,7 @@ class _Targets(BaseModel):
         if all(getattr(self, k) is None for k in TARGET_KEYS + ("mode", "params")):
             raise ValueError("an entry needs a mode, parameters or at least one target key")
         if self.params is not None:
-            _check_params(self.params)
+            check_params(self.params)
         if self.alpha_deg is not None and self.alpha_delta_deg is not None:
             raise ValueError("give alpha_deg or alpha_delta_deg, not both")
         if self.climb_rate_mps is not None and self.altitude_m is None:
@@ -229,32 +240,6 @@ class _Targets(BaseModel):
                                       or self.alpha_delta_deg is not None):
             raise ValueError("nz_g (PILOT) and alpha/beta (ATTITUDE) cannot combine")
         return self
-
-
-def _check_params(params: dict[str, float]) -> None:
-    """Names in the autopilot's table, values finite, in its range, whole where the field is
-    an integer (the command handler checks the same again at run time, with the live set)."""
-    from dataclasses import fields
-
-    import numpy as np
-
-    from autopilot.control.params import PARAM_TABLE, ControlParams
-
-    if not params:
-        raise ValueError("params: give at least one NAME: value")
-    ints = {f.name for f in fields(ControlParams) if f.type in (int, "int")}
-    for name, value in params.items():
-        spec = PARAM_TABLE.get(name)
-        if spec is None:
-            raise ValueError(f"params.{name}: unknown autopilot parameter (names as the "
-                             f"ground station lists them, e.g. SPD_KV)")
-        # judged as the command handler judges what PARAM_SET carries: the float32 value
-        sent = float(np.float32(value)) if math.isfinite(value) else value
-        if not math.isfinite(value) or spec.accepted(sent) is None:
-            raise ValueError(f"params.{name}: {value:g} is outside "
-                             f"[{spec.min_value:g}, {spec.max_value:g}] {spec.unit}")
-        if spec.field in ints and value != int(value):
-            raise ValueError(f"params.{name}: must be a whole number")
 
 
 class CommandStep(_Targets):
@@ -419,11 +404,6 @@ class Expectation(BaseModel):
         return Condition.model_validate(keys) if keys else None
 
 
-TARGET_KEYS: tuple[str, ...] = ("alpha_deg", "alpha_delta_deg", "beta_deg", "roll_deg", "nz_g",
-                                "roll_rate_dps", "altitude_m", "climb_rate_mps", "airspeed_mps",
-                                "heading_deg")
-"""Keys of :class:`CommandStep` that set a target."""
-
 _STEP_TAGS = {"<at_s>": CommandStep, "<after_s>": AfterStep, "<wait>": WaitStep}
 
 
@@ -567,31 +547,4 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a YAML scenario file."""
-    import yaml  # only the loader needs it
-
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{p}: cannot read: {e}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{p}: not valid YAML: {e}") from None
-    return parse_scenario(data, str(p))
-
-
-def resolve_alpha(step: _Targets, alpha_trim_deg: float, index: int) -> float | None:
-    """The absolute alpha target [deg] of ``step`` (``alpha_delta_deg`` added to the trim
-    alpha), checked against the envelope; ``None`` when the entry sets no alpha."""
-    if step.alpha_deg is not None:
-        return step.alpha_deg
-    if step.alpha_delta_deg is None:
-        return None
-    alpha = alpha_trim_deg + step.alpha_delta_deg
-    if not (math.isfinite(alpha) and ALPHA_MIN_DEG <= alpha <= ALPHA_MAX_DEG):
-        raise ScenarioError(
-            f"commands[{index}].alpha_delta_deg: trim alpha {alpha_trim_deg:.3f} deg + "
-            f"{step.alpha_delta_deg:g} deg = {alpha:.3f} deg is outside the envelope "
-            f"[{ALPHA_MIN_DEG:g}, {ALPHA_MAX_DEG:g}] deg")
-    return alpha
+    return parse_scenario(read_document(path), str(Path(path)))

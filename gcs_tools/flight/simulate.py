@@ -27,14 +27,17 @@ import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gcs_tools.flight.commands import entry_commands, f32, setup_commands
 from gcs_tools.flight.metrics import StepSpec, experiment_metrics
-from gcs_tools.flight.scenario import CommandStep, Scenario, ScenarioError, resolve_alpha
+from gcs_tools.flight.scenario_plain import PlainStep, ScenarioError, resolve_alpha
 from sitl.units import RAD_TO_DEG
+
+if TYPE_CHECKING:  # the pydantic models: imported by what reads a scenario, not here
+    from gcs_tools.flight.scenario import CommandStep, Scenario
 
 CONTROL_PERIOD_USEC = 10_000
 """Control period [us] (100 Hz)."""
@@ -140,13 +143,13 @@ class SimulationResult:
 
 
 def plan_commands(scenario: Scenario, alpha_trim_deg: float
-                  ) -> list[tuple[int, CommandStep, float | None, list[Any]]]:
+                  ) -> list[tuple[int, CommandStep | PlainStep, float | None, list[Any]]]:
     """``(index, entry, alpha target [deg] as sent, typed commands)`` per scenario entry,
     all resolved before flying (a bad alpha offset is refused up front); the scenario's
     set-up (:func:`gcs_tools.flight.commands.setup_commands`, e.g. the ``controller``) comes
     first as an entry of index -1 at t = 0 when there is one."""
     setup = setup_commands(scenario)
-    head = [(-1, CommandStep.model_construct(at_s=0.0), None, setup)] if setup else []
+    head = [(-1, PlainStep(at_s=0.0), None, setup)] if setup else []
     return head + [(i, c, f32(resolve_alpha(c, alpha_trim_deg, i)),
                     entry_commands(c, i, alpha_trim_deg))
                    for i, c in enumerate(scenario.commands)]
@@ -248,7 +251,7 @@ def build_result(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_
     return r
 
 
-def target_changes(step: CommandStep, index: int, t_s: float, alpha: float | None,
+def target_changes(step: CommandStep | PlainStep, index: int, t_s: float, alpha: float | None,
                     before: Any, after: Any) -> list[StepSpec]:
     """Target changes (before -> after the handler) of the variables the entry names."""
     specs = []
