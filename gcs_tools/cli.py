@@ -60,8 +60,6 @@ def _stamp(stamps: dict[str, float] | None, what: str) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from gcs_tools.flight.startup import preload_blas_for_numba
-
     stamps = getattr(args, "stamps", None)
     from gcs_tools.flight.scenario_plain import ScenarioError, load_for_simulate
     from gcs_tools.flight.simulate import SimulationError, runs_numba, simulate, write_outputs
@@ -69,6 +67,8 @@ def _simulate(args: argparse.Namespace) -> int:
     try:  # a plain still-air scenario without pydantic; anything else by the models
         scenario = load_for_simulate(args.scenario)
         if runs_numba(scenario):  # before numba's first call: numba without scipy.linalg
+            from gcs_tools.flight.startup import preload_blas_for_numba
+
             preload_blas_for_numba()
         _stamp(stamps, "loaded")
         result = simulate(scenario, progress=not args.no_progress)
@@ -333,10 +333,28 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help()
         return EXIT_OK
+    if argv is None and args.func is _simulate:
+        _one_blas_thread()
     code = int(args.func(args))
     if argv is None and args.func is _simulate:
         _before_exit()
     return code
+
+
+BLAS_THREADS_ENV = "OPENBLAS_NUM_THREADS"
+"""OpenBLAS's thread count, read once when NumPy loads it."""
+
+
+def _one_blas_thread() -> None:
+    """Before NumPy is imported, in ``simulate``'s own process: one OpenBLAS thread unless
+    the environment says otherwise. One flight multiplies 3x3 matrices (below OpenBLAS's
+    threading thresholds: one thread computes them anyway, the same bits), yet NumPy's import
+    starts a pool of one thread per core for them: ~25 ms of CPU, more of wall time on a
+    busy machine."""
+    import os
+
+    if "numpy" not in sys.modules:
+        os.environ.setdefault(BLAS_THREADS_ENV, "1")
 
 
 def _before_exit() -> None:

@@ -37,7 +37,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from pymavlink.dialects.v20 import ardupilotmega as _dialect
 
 from autopilot import protocol
 from autopilot.protocol import wire as fp
@@ -227,10 +226,10 @@ class CommandLong:
 
 
 _ID_CONTROLS = fp.HIL_ACTUATOR_CONTROLS.msgid
-_ID_COMMAND_LONG = _dialect.MAVLINK_MSG_ID_COMMAND_LONG
-_ID_PARAMS = frozenset((_dialect.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
-                        _dialect.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                        _dialect.MAVLINK_MSG_ID_PARAM_SET))
+# MAVLink message ids (common.xml; held to pymavlink's dialect by tests/test_scenario_plain.py:
+# the dialect itself is imported at the first frame pymavlink decodes)
+_ID_COMMAND_LONG = 76  # MAVLINK_MSG_ID_COMMAND_LONG
+_ID_PARAMS = frozenset((21, 20, 23))  # PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET
 _CH_TIME = 0  # wire-order indices into the HIL_ACTUATOR_CONTROLS payload tuple
 _CH0 = 2  # controls[0] follows time_usec and flags
 
@@ -280,7 +279,7 @@ class ActuatorDecoder:
     def _decode(self, raw: bytes, what: str) -> Any:
         """pymavlink's decode of one frame (a ``Rejected`` naming ``what`` if it fails)."""
         if self._mav is None:
-            self._mav = _dialect.MAVLink(None)
+            self._mav = fp._dialect().MAVLink(None)
         try:
             m = self._mav.decode(bytearray(raw))
         except Exception as exc:  # noqa: BLE001 - pymavlink raises several types

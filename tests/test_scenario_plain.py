@@ -2,7 +2,8 @@
 models' reading: on every scenario file of the repository and on mutated and random
 documents it either declines (the models then judge) or gives the same values of the same
 types; it never accepts what the models refuse; and ``f16-gcs simulate`` of a plain scenario
-imports no pydantic and writes the bytes the models' scenario gives."""
+imports no pydantic (nor pymavlink's dialect, nor numba with the ahead-of-time build
+current) and writes the bytes the models' scenario gives."""
 
 from __future__ import annotations
 
@@ -174,7 +175,8 @@ import sys
 from gcs_tools.cli import main
 code = main(sys.argv[1:])
 assert code == 0, code
-heavy = [m for m in ("pydantic", "importlib.metadata", "sitl.environment") if m in sys.modules]
+heavy = [m for m in ("pydantic", "importlib.metadata", "sitl.environment", "pymavlink", "numba")
+         if m in sys.modules]
 assert not heavy, heavy
 print("ok")
 """
@@ -182,7 +184,10 @@ print("ok")
 
 def test_simulate_of_a_plain_scenario_imports_no_pydantic_and_writes_the_same_bytes(
         tmp_path: Path) -> None:
+    from gcs_tools.flight.aot import loader
     from gcs_tools.flight.simulate import simulate, write_outputs
+
+    assert loader.status() == "current", "run `make aot` (tests/test_aot.py says so too)"
 
     doc = dict(RICH, aircraft={"aero": "hifi", "xcg": 0.35}, duration_s=4.5)
     doc["trim"] = {"altitude_m": 4500, "airspeed_mps": 175}

@@ -66,3 +66,16 @@ def test_preload_keeps_numba_blas_and_scipy_linalg() -> None:
                          check=False)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_the_links_message_ids_are_the_dialects() -> None:
+    """``sitl.link`` names the MAVLink message ids it routes as numbers (the dialect is
+    imported at the first frame pymavlink decodes): they are pymavlink's."""
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    from sitl import link
+
+    assert link._ID_COMMAND_LONG == mav.MAVLINK_MSG_ID_COMMAND_LONG
+    assert link._ID_PARAMS == {mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+                               mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                               mav.MAVLINK_MSG_ID_PARAM_SET}

@@ -33,7 +33,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from pymavlink.dialects.v20 import ardupilotmega as _dialect
 
 from autopilot import protocol
 from autopilot.nav import NavState
@@ -227,7 +226,7 @@ class PlantFrameDecoder:
         self._deframer = fp.Deframer(self.stats)
         self._sysid = plant_sysid
         self._compid = plant_compid
-        self._mav = _dialect.MAVLink(None, 0, 0)  # decoder only: never sends
+        self._mav: Any = None  # pymavlink's decoder, made at the first frame it decodes
         self.session_id = 0
         """Plant session id of the last NavState delivered (``protocol.ACT_SESSION_ID``; 0:
         none, or not an integer in range). A datagram delivers at most one NavState."""
@@ -290,6 +289,8 @@ class PlantFrameDecoder:
 
     def _other(self, msgid: int, sysid: int, compid: int, raw: bytes) -> OtherMessage | Rejected:
         try:
+            if self._mav is None:  # decoder only: never sends
+                self._mav = fp._dialect().MAVLink(None, 0, 0)
             msg = self._mav.decode(bytearray(raw))
         except Exception as exc:  # noqa: BLE001 - pymavlink raises MAVError and others
             self.stats.decode_errors += 1

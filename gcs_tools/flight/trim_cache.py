@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -115,6 +114,8 @@ def _store(key: str, entry: dict[str, Any]) -> None:
     directory = cache_dir()
     if directory is None:
         return
+    import tempfile  # only a new entry needs it (shutil, random: ~10 ms of start-up)
+
     try:
         directory.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")

@@ -46,9 +46,10 @@ def _source_files() -> list[Path]:
     flight = build_dir().parent
     root = flight.parent.parent
     files: list[Path] = []
-    for package in ("sitl", "autopilot"):
-        base = root / package
-        files += [p for p in base.rglob("*") if p.suffix in (".py", ".json") and p.is_file()]
+    for package in ("sitl", "autopilot"):  # os.walk: a quarter of rglob's cost per process
+        for directory, _, names in os.walk(root / package):
+            files += [Path(directory, n) for n in names if n.endswith((".py", ".json"))
+                      and Path(directory, n).suffix in (".py", ".json")]
     files += [flight / name for name in ("kernel.py", "kernel_env.py", "float_text.py")]
     files.append(build_dir() / "build.py")  # the signatures
     return sorted(files)
@@ -69,16 +70,31 @@ def _versions() -> bytes:
     return out
 
 
+_DIGESTS: dict[tuple[tuple[str, int, int], ...], str] = {}
+"""Digests computed in this process, by the files' ``(path, mtime_ns, size)``: a process
+asks twice (``simulate.runs_numba``, then :func:`compiled`) and reads the sources once."""
+
+
 def source_digest() -> str:
     """SHA-256 of the format, the interpreter and numba/llvmlite/numpy versions, and the
-    path and bytes of every :func:`_source_files` file."""
-    h = hashlib.sha256(f"f16 aot {_FORMAT}\n".encode() + _versions() + b"\n")
-    root = build_dir().parent.parent.parent
-    for p in _source_files():
-        h.update(p.relative_to(root).as_posix().encode() + b"\0")
-        h.update(p.read_bytes())
-        h.update(b"\0")
-    return h.hexdigest()
+    path and bytes of every :func:`_source_files` file (computed again in a process only
+    when a file's modification time or size changed)."""
+    files = _source_files()
+    seen = []
+    for p in files:
+        st = p.stat()
+        seen.append((str(p), st.st_mtime_ns, st.st_size))
+    key = tuple(seen)
+    digest = _DIGESTS.get(key)
+    if digest is None:
+        h = hashlib.sha256(f"f16 aot {_FORMAT}\n".encode() + _versions() + b"\n")
+        root = build_dir().parent.parent.parent
+        for p in files:
+            h.update(p.relative_to(root).as_posix().encode() + b"\0")
+            h.update(p.read_bytes())
+            h.update(b"\0")
+        digest = _DIGESTS[key] = h.hexdigest()
+    return digest
 
 
 def extension_path() -> Path | None:
