@@ -7,6 +7,7 @@ kernel is an ``autopilot.protocol.jit`` dispatcher, made on first use); a stale 
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -96,3 +97,38 @@ print(rc, 'numba' in sys.modules, 'llvmlite' in sys.modules, sorted(loader.USES)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, check=True, timeout=300).stdout.strip().splitlines()
     assert out[-1] == "0 False False ['csv_rows', 'fly_segment', 'law']"
+
+
+@pytest.mark.parametrize("name", ["GUSTY", "DELAYED"])
+def test_a_disturbed_simulate_imports_no_numba_and_writes_the_jit_bytes(
+        name: str, tmp_path: Path) -> None:
+    """``f16-gcs simulate`` of a flight with every plant-environment feature (turbulence of
+    both forms, sheared wind, gusts, every fault kind, sensor errors, GPS timing, delay):
+    its first row's kernels, the BLAS-order check and the ground-track columns run the
+    build's stand-ins (``build.STAND_INS``), so numba is never imported; the bytes are the
+    JIT path's (``F16_GCS_AOT=off`` in another process)."""
+    import test_compiled_environment as tce
+    import yaml
+
+    scenario = tmp_path / f"{name}.yaml"
+    doc = getattr(tce, name).model_dump(mode="json", by_alias=True, exclude_none=True)
+    scenario.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    code = """
+import sys
+from gcs_tools.cli import main
+from gcs_tools.flight.aot import loader
+rc = main(sys.argv[1:])
+print(rc, 'numba' in sys.modules, 'llvmlite' in sys.modules, sorted(loader.USES))
+"""
+    lines = {}
+    for aot in ("on", "off"):
+        argv = ["simulate", str(scenario), "--out", str(tmp_path / aot), "--no-figures"]
+        out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True,
+                             text=True, cwd=ROOT, check=True, timeout=600,
+                             env={**os.environ, loader.ENV: aot})
+        lines[aot] = out.stdout.strip().splitlines()[-1]
+    assert lines["on"] == ("0 False False ['csv_rows', 'environment', 'fly_segment', 'law', "
+                           "'stand-in']")
+    assert lines["off"].startswith("0 True")
+    for f in ("timeseries.csv", "metrics.json"):
+        assert (tmp_path / "on" / f).read_bytes() == (tmp_path / "off" / f).read_bytes(), f

@@ -14,6 +14,11 @@ inlining pass reads ``targetoptions`` / ``py_func`` through attribute forwarding
 ``inline="always"`` inlines as before. ``prange`` is numba's, looked up on first access
 (``from autopilot.protocol import jit as nb``; ``nb.prange`` in a parallel kernel).
 
+A kernel may have an ahead-of-time compiled stand-in (:data:`STAND_INS`, installed by
+``gcs_tools.flight.aot.loader`` when its build is current): a call from Python whose
+arguments it was compiled for runs it, and numba stays unimported; any other call makes the
+dispatcher as above.
+
 Imports: nothing at import; numba when a kernel is first used.
 """
 
@@ -24,6 +29,11 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+STAND_INS: dict[str, Any] = {}
+"""Ahead-of-time compiled stand-ins of kernels, by ``module.qualname`` of the Python
+function: each has ``matches(args)``, the compiled function for exactly these argument types
+(numba's ``typeof`` of each: dtype, dimensions, layout, writability) or None."""
+
 
 class LazyDispatcher:
     """A ``numba.njit`` dispatcher made on first use (see the module docstring)."""
@@ -32,6 +42,7 @@ class LazyDispatcher:
         self._lazy_py_func = py_func
         self._lazy_options = dict(options)
         self._lazy_real: Any = None
+        self._lazy_name = f"{py_func.__module__}.{py_func.__qualname__}"
         functools.update_wrapper(self, py_func)
 
     def real(self) -> Any:
@@ -41,13 +52,19 @@ class LazyDispatcher:
 
             real = numba.njit(**self._lazy_options)(self._lazy_py_func)
             self._lazy_real = real
-            # From now on a call goes to the dispatcher without a Python frame in between:
-            # a class of this one object whose ``__call__`` is the dispatcher itself.
-            self.__class__ = type(type(self).__name__, (type(self),),
-                                  {"__call__": staticmethod(real), "__slots__": ()})
+            if self._lazy_name not in STAND_INS:
+                # From now on a call goes to the dispatcher without a Python frame in
+                # between: a class of this one object whose ``__call__`` is the dispatcher.
+                self.__class__ = type(type(self).__name__, (type(self),),
+                                      {"__call__": staticmethod(real), "__slots__": ()})
         return self._lazy_real
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        if STAND_INS and not kwargs:
+            stand_in = STAND_INS.get(self._lazy_name)
+            compiled = None if stand_in is None else stand_in.matches(args)
+            if compiled is not None:
+                return compiled(*args)
         real = self._lazy_real
         if real is None:
             real = self.real()

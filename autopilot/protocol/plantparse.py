@@ -14,8 +14,9 @@ changes speed only, never what is delivered (a test feeds both paths the same da
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
+
+from autopilot.protocol import jit as nb  # numba.njit, made on first use
 
 # Layout of ``values``: HIL_SENSOR's 13 floats, ODOMETRY's first 13 floats (x, y, z, q[4],
 # vx, vy, vz, rates), AOA_SSA's 2, ACTUATOR_OUTPUT_STATUS actuator[0..10] (10: the plant

@@ -329,8 +329,11 @@ def plant_environment(scenario: Scenario, params: np.ndarray) -> Any:
                                   scenario.environment(), scenario.trim.turn_rate_deg_s)
     if not scenario.disturbed:
         return None
+    from gcs_tools.flight.aot import loader
     from sitl.environment import PlantEnvironment
     from sitl.plant import DEFAULT_PLANT_DT_S, PlantConfig
+
+    loader.compiled("environment")  # the build's stand-ins of the first row's kernels
 
     env = PlantEnvironment(scenario.environment(), params, DEFAULT_PLANT_DT_S,
                            CONTROL_PERIOD_USEC * 1e-6, PlantConfig().geometry.span_m)
@@ -588,12 +591,13 @@ class Flight:
 
 def runs_numba(scenario: Scenario) -> bool:
     """False when :func:`simulate` of ``scenario`` will call no numba function (the house
-    plant without a ``disturbances:`` section and a current ahead-of-time build; a trim
-    that is not cached yet runs the solver, which imports SciPy whole anyway)."""
+    plant and a current ahead-of-time build, with the stand-ins of a plant environment's
+    first-row kernels when there is a ``disturbances:`` section; a trim that is not cached
+    yet runs the solver, which imports SciPy whole anyway)."""
     from gcs_tools.flight.aot import loader
 
-    return (scenario.disturbances is not None or scenario.aircraft.plant == "jsbsim"
-            or loader.status() != "current")
+    return (scenario.aircraft.plant == "jsbsim" or loader.status() != "current"
+            or (scenario.disturbances is not None and not loader.has_stand_ins()))
 
 
 def law_kernels() -> Any:

@@ -33,6 +33,7 @@ instead).
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import shutil
 import sys
@@ -104,13 +105,66 @@ def csv_signature() -> Any:
     return nb.int64(*(nb.typeof(a) for a in args))
 
 
+STAND_INS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "sitl.eom.dcm_nb": (("f8", "f8", "f8", "f8"),),
+    "sitl.sky.turbulence.turbulence_step": (
+        ("f8[::1]", "f8[:, ::1]", "i8", "f8", "f8", "b1", "f8[::1]", "f8", "b1", "f8[::1]",
+         "f8", "b1", "f8[::1]"),),
+    "sitl.plant.plant_outputs": (("f8[::1]", "f8[::1]", "f8[::1]"),),
+    "sitl.plant.plant_advance": (("f8[::1]", "f8[::1]", "f8", "i8", "f8[::1]"),),
+    "sitl.sensors.frame_values": (("f8[::1]", "f8[::1]", "f8[::1]"),),
+    "sitl.sensors._write_datagram": (
+        ("i8", "f8[::1]", "i8", "i8", "i8", "i8", "u1[::1]", "f8[::1]", "u1[::1]"),),
+    "gcs_tools.flight.kernel_env._blas_probe": (
+        ("f8[:, ::1]", "f8[:, ::1]", "f8[:, ::1]", "f8[:, ::1]", "f8[:, ::1]", "f8[::1]"),),
+    "gcs_tools.flight.kernel.ground_velocity_ne": (("f8[:, ::1]",), ("f8[:, :]",)),
+    "gcs_tools.flight.kernel.ground_course_deg": (("f8[:, ::1]",),),
+    "autopilot.protocol.plantparse.parse_plant": (("u1[::1]r", "i8", "i8"),),
+}
+"""The kernels a flight with a plant environment calls from Python (``numba.typeof`` of
+their arguments at each call: ``f8`` float64, ``i8`` int64, ``b1`` bool, arrays as numba
+writes them, ``r`` read-only): its first row (``Flight.python_row``: the environment's
+first air, the plant's outputs and RK4, the sensor frame and its decode), the BLAS-order
+check and the record's ground track (``kernel.fill_still_air_wind_columns``). Compiled as stand-ins
+(``autopilot.protocol.jit.STAND_INS``), so that flight sets no numba up either; a call with
+other types goes to numba (tests/test_aot.py flies every environment feature and asserts
+that numba stays unimported)."""
+
+
+def stand_in_signatures() -> dict[str, tuple[str, Any]]:
+    """Export name -> (kernel name, numba signature) of every :data:`STAND_INS` entry (the
+    return type as numba infers it: its cached compile of those argument types)."""
+    out = {}
+    for name, signatures in STAND_INS.items():
+        module, _, qualname = name.rpartition(".")
+        lazy = getattr(importlib.import_module(module), qualname)
+        for j, arg_types in enumerate(signatures):
+            args = tuple(_numba_type(t) for t in arg_types)
+            dispatcher = lazy.real()
+            dispatcher.compile(args)
+            result = dispatcher.overloads[args].signature.return_type
+            out[f"si_{qualname.strip('_')}_{j}"] = (name, result(*args))
+    return out
+
+
+def _numba_type(t: str) -> Any:
+    """The numba type of a :data:`STAND_INS` argument (``f8``, ``f8[::1]``, ``f8[:, :]``...)."""
+    import numba as nb
+
+    dtype = {"f8": nb.float64, "i8": nb.int64, "b1": nb.boolean, "u1": nb.uint8}[t[:2]]
+    if "[" not in t:
+        return dtype
+    return nb.types.Array(dtype, t.count(",") + 1, "C" if "::1]" in t else "A",
+                          readonly=t.endswith("r"))
+
+
 def _arg_spec(t: Any) -> Any:
     """An argument's type for the loader's check (``loader.check_arguments``): ``[dtype,
     ndim, layout]`` of an array, else the scalar's name (``int64``, ``float64``, ``bool``)."""
     import numba as nb
 
     if isinstance(t, nb.types.Array):
-        return [str(t.dtype), t.ndim, t.layout]
+        return [str(t.dtype), t.ndim, t.layout] + ([] if t.mutable else ["readonly"])
     return str(t)
 
 
@@ -134,6 +188,11 @@ def build(verbose: bool = False) -> Path:
             "fly_segment": kernel.fly_segment, "csv_rows": float_text.csv_rows,
             "reset_memory": law.reset_memory, "enter_mode": law.enter_mode,
             "control_step": law.control_step, "finite_nav": core._finite_nav}
+        stand_ins = stand_in_signatures()
+        for export, (name, sig) in stand_ins.items():
+            module, _, qualname = name.rpartition(".")
+            sigs[export] = sig
+            funcs[export] = getattr(importlib.import_module(module), qualname)
         for name, sig in sigs.items():
             cc.export(name, sig)(funcs[name].py_func)
         cc.compile()
@@ -143,7 +202,8 @@ def build(verbose: bool = False) -> Path:
         target = out_dir / built.name
         shutil.move(str(built), target)
     stamp = {"digest": digest, "arguments": {n: [_arg_spec(t) for t in sig.args]
-                                             for n, sig in sigs.items()}}
+                                             for n, sig in sigs.items()},
+             "stand_ins": {export: name for export, (name, _) in stand_ins.items()}}
     (out_dir / loader.STAMP_NAME).write_text(json.dumps(stamp, indent=1) + "\n",
                                              encoding="utf-8")
     return target

@@ -131,7 +131,7 @@ def _matches(value: Any, spec: Any) -> bool:
     import numpy as np
 
     if isinstance(spec, list):
-        dtype, ndim, layout = spec
+        dtype, ndim, layout = spec[:3]
         return (isinstance(value, np.ndarray) and value.dtype.name == dtype
                 and value.ndim == ndim and (layout != "C" or value.flags.c_contiguous)
                 and value.flags.aligned)
@@ -167,6 +167,63 @@ class Checked:
         return self.function(*args)
 
 
+def has_stand_ins() -> bool:
+    """True when the build (current or not) carries stand-ins (``build.STAND_INS``)."""
+    stamp = _read_stamp()
+    return bool(stamp is not None and stamp.get("stand_ins"))
+
+
+def _typeof_is(value: Any, spec: Any) -> bool:
+    """True when ``numba.typeof(value)`` is exactly the exported argument type ``spec`` (the
+    type numba's JIT would compile for this call: a stand-in must run the same code)."""
+    import numpy as np
+
+    if isinstance(spec, list):
+        dtype, ndim, layout = spec[:3]
+        readonly = spec[3:] == ["readonly"]
+        if not (isinstance(value, np.ndarray) and value.dtype.name == dtype
+                and value.ndim == ndim and value.flags.aligned
+                and value.flags.writeable != readonly):
+            return False
+        flags = value.flags
+        return layout == ("C" if flags.c_contiguous else "F" if flags.f_contiguous else "A")
+    if spec == "float64":
+        return type(value) is float or type(value) is np.float64
+    if spec == "int64":
+        return ((type(value) is int and -2**63 <= value < 2**63) or type(value) is np.int64)
+    if spec == "bool":
+        return type(value) is bool or type(value) is np.bool_
+    return False
+
+
+class StandIn:
+    """The exported stand-ins of one kernel (``autopilot.protocol.jit.STAND_INS``)."""
+
+    def __init__(self, variants: list[tuple[Callable[..., Any], list[Any]]]) -> None:
+        self.variants = variants
+
+    def matches(self, args: tuple[Any, ...]) -> Callable[..., Any] | None:
+        """The export compiled for exactly these arguments' types, or None."""
+        for function, specs in self.variants:
+            if len(args) == len(specs) and all(
+                    _typeof_is(a, s) for a, s in zip(args, specs, strict=True)):
+                USES["stand-in"] = USES.get("stand-in", 0) + 1
+                return function
+        return None
+
+
+def _install_stand_ins(module: Any, stamp: dict[str, Any]) -> None:
+    """The build's stand-ins (``build.STAND_INS``) into ``autopilot.protocol.jit``."""
+    from autopilot.protocol import jit
+
+    kernels: dict[str, list[tuple[Callable[..., Any], list[Any]]]] = {}
+    for export, name in stamp.get("stand_ins", {}).items():
+        kernels.setdefault(name, []).append((getattr(module, export),
+                                             stamp["arguments"][export]))
+    for name, variants in kernels.items():
+        jit.STAND_INS[name] = StandIn(variants)
+
+
 @cache
 def _load() -> SimpleNamespace | None:
     if status() != "current":
@@ -179,8 +236,10 @@ def _load() -> SimpleNamespace | None:
             return None
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-        return SimpleNamespace(**{name: Checked(name, getattr(module, name), specs)
-                                  for name, specs in stamp["arguments"].items()})
+        built = SimpleNamespace(**{name: Checked(name, getattr(module, name), specs)
+                                   for name, specs in stamp["arguments"].items()})
+        _install_stand_ins(module, stamp)
+        return built
     except (ImportError, OSError, AttributeError):
         return None  # built for another interpreter or machine, or foreign: the JIT path
 
@@ -192,6 +251,11 @@ def compiled(caller: str = "") -> SimpleNamespace | None:
     module = _load()
     if module is not None:
         USES[caller] = USES.get(caller, 0) + 1
+    else:  # off or stale now: the stand-ins of an earlier load step aside too
+        from autopilot.protocol import jit
+
+        for name in [n for n, s in jit.STAND_INS.items() if isinstance(s, StandIn)]:
+            del jit.STAND_INS[name]
     return module
 
 
