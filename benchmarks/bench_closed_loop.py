@@ -13,8 +13,9 @@ goal is >= 1: our plant and laws together no slower than JSBSim's plant alone).
 
 The breakdown of (a), from the wall-clock stamps ``f16-gcs simulate`` writes when
 ``F16_GCS_TIMINGS`` names a file (``gcs_tools.cli.TIMINGS_ENV``; the outputs are the same):
-start-up (process start to ``main``, then the imports behind loading the scenario), flying
-(trim, numba's cache loads, every control step, metrics), writing (CSV, JSON) and exit; and
+start-up (process start to ``main``, then reading the scenario: NumPy and the scenario's
+reader imported), flying (the plant's and the laws' imports, trim, the build's load, every
+control step, metrics), writing (CSV, JSON) and exit; and
 the time to the first step: the same process on a 10 ms cut of the scenario (two control
 steps, one of them in the compiled kernel: every compiled function loaded), from process
 start to its flight done (goal <= 0.5 s warm). Ours flies the ahead-of-time build of the

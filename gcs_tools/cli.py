@@ -46,8 +46,9 @@ EXIT_BAD_INPUT = 2
 TIMINGS_ENV = "F16_GCS_TIMINGS"
 """Environment variable: a file path to which ``simulate`` writes the wall-clock times
 (``time.time()`` [s]) at which it entered ``main`` (``"main"``), had its scenario loaded
-(``"loaded"``: the imports of the plant, the laws and numba done), had flown it
-(``"flown"``: trim, numba's cache loads, every control step, the metrics) and had written
+(``"loaded"``: read and validated, NumPy imported), had flown it (``"flown"``: the plant's
+and the laws' imports, trim, the build's load, every control step, the metrics) and had
+written
 its outputs (``"written"``), as JSON; the benchmark's breakdown
 (``benchmarks/bench_closed_loop.py``). Unset: nothing is timed or written."""
 

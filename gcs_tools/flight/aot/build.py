@@ -10,13 +10,16 @@ Exports, through ``numba.pycc.CC`` (a plain C extension: importing it imports no
   :func:`gcs_tools.flight.float_text.csv_rows_arguments`' arguments;
 - ``reset_memory``, ``enter_mode``, ``control_step`` (``autopilot.control.law``) and
   ``finite_nav`` (``autopilot.core._finite_nav``): the ``autopilot.core.LawKernels`` a core
-  of ``simulate`` calls at reset and at command times (``simulate.law_kernels``).
+  of ``simulate`` calls at reset and at command times (``simulate.law_kernels``);
+- the stand-ins (:data:`STAND_INS`): the kernels a flight with a plant environment calls
+  from Python (its first row flies in Python, ``kernel_env.load``; the BLAS-order check;
+  the ground-track columns), each for the argument types of those calls; the loader puts
+  them in ``autopilot.protocol.jit.STAND_INS``, where a call of exactly those types runs
+  the export instead of making numba's dispatcher.
 
-With them a still-air ``simulate`` calls no numba function and imports no numba: the
-modules on its path define their kernels with ``autopilot.protocol.jit.njit``, which makes
-numba's dispatcher on first use only. A disturbed flight flies its first row in Python
-(``kernel_env.load``), so numba is imported and set up there; its BLAS-order check and wind
-columns stay numba's.
+With them neither a still-air nor a disturbed ``simulate`` calls a numba function or imports
+numba: the modules on its path define their kernels with ``autopilot.protocol.jit.njit``,
+which makes numba's dispatcher on first use only.
 
 Both are the same Python functions numba's JIT compiles, through the same numba pipeline
 without fast-math; pycc targets a generic x86-64 CPU (no FMA instructions: ``llvm.fma`` in
