@@ -27,14 +27,17 @@ import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gcs_tools.flight.commands import entry_commands, f32, setup_commands
 from gcs_tools.flight.metrics import StepSpec, experiment_metrics
-from gcs_tools.flight.scenario import CommandStep, Scenario, ScenarioError, resolve_alpha
+from gcs_tools.flight.scenario_plain import PlainStep, ScenarioError, resolve_alpha
 from sitl.units import RAD_TO_DEG
+
+if TYPE_CHECKING:  # the pydantic models: imported by what reads a scenario, not here
+    from gcs_tools.flight.scenario import CommandStep, Scenario
 
 CONTROL_PERIOD_USEC = 10_000
 """Control period [us] (100 Hz)."""
@@ -140,13 +143,13 @@ class SimulationResult:
 
 
 def plan_commands(scenario: Scenario, alpha_trim_deg: float
-                  ) -> list[tuple[int, CommandStep, float | None, list[Any]]]:
+                  ) -> list[tuple[int, CommandStep | PlainStep, float | None, list[Any]]]:
     """``(index, entry, alpha target [deg] as sent, typed commands)`` per scenario entry,
     all resolved before flying (a bad alpha offset is refused up front); the scenario's
     set-up (:func:`gcs_tools.flight.commands.setup_commands`, e.g. the ``controller``) comes
     first as an entry of index -1 at t = 0 when there is one."""
     setup = setup_commands(scenario)
-    head = [(-1, CommandStep.model_construct(at_s=0.0), None, setup)] if setup else []
+    head = [(-1, PlainStep(at_s=0.0), None, setup)] if setup else []
     return head + [(i, c, f32(resolve_alpha(c, alpha_trim_deg, i)),
                     entry_commands(c, i, alpha_trim_deg))
                    for i, c in enumerate(scenario.commands)]
@@ -251,7 +254,7 @@ def build_result(scenario: Scenario, trim_summary: dict[str, float], alpha_trim_
     return r
 
 
-def target_changes(step: CommandStep, index: int, t_s: float, alpha: float | None,
+def target_changes(step: CommandStep | PlainStep, index: int, t_s: float, alpha: float | None,
                     before: Any, after: Any) -> list[StepSpec]:
     """Target changes (before -> after the handler) of the variables the entry names."""
     specs = []
@@ -329,8 +332,11 @@ def plant_environment(scenario: Scenario, params: np.ndarray) -> Any:
                                   scenario.environment(), scenario.trim.turn_rate_deg_s)
     if not scenario.disturbed:
         return None
+    from gcs_tools.flight.aot import loader
     from sitl.environment import PlantEnvironment
     from sitl.plant import DEFAULT_PLANT_DT_S, PlantConfig
+
+    loader.compiled("environment")  # the build's stand-ins of the first row's kernels
 
     env = PlantEnvironment(scenario.environment(), params, DEFAULT_PLANT_DT_S,
                            CONTROL_PERIOD_USEC * 1e-6, PlantConfig().geometry.span_m)
@@ -588,12 +594,13 @@ class Flight:
 
 def runs_numba(scenario: Scenario) -> bool:
     """False when :func:`simulate` of ``scenario`` will call no numba function (the house
-    plant without a ``disturbances:`` section and a current ahead-of-time build; a trim
-    that is not cached yet runs the solver, which imports SciPy whole anyway)."""
+    plant and a current ahead-of-time build, with the stand-ins of a plant environment's
+    first-row kernels when there is a ``disturbances:`` section; a trim that is not cached
+    yet runs the solver, which imports SciPy whole anyway)."""
     from gcs_tools.flight.aot import loader
 
-    return (scenario.disturbances is not None or scenario.aircraft.plant == "jsbsim"
-            or loader.status() != "current")
+    return (scenario.aircraft.plant == "jsbsim" or loader.status() != "current"
+            or (scenario.disturbances is not None and not loader.has_stand_ins()))
 
 
 def law_kernels() -> Any:
