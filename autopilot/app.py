@@ -276,7 +276,9 @@ async def serve(config: AppConfig, stop: asyncio.Event | None = None,
             t.close()
         if len(cpu) == 2:  # the cost of a lockstep step here, whatever the machine's load
             say(f"f16-autopilot: final: plant_datagrams={plant_datagrams} cpu_us/datagram="
-                f"{(cpu[1] - cpu[0]) / (plant_datagrams - 1) * 1e6:.1f}")
+                f"{(cpu[1] - cpu[0]) / (plant_datagrams - 1) * 1e6:.1f}"
+                + (f" plant_rejected={node.plant_rejected} plant_repeats={node.plant_repeats}"
+                   if node.plant_signer is not None else ""))
         if step_log is not None:
             step_log.write(node.take_records())
             step_log.write_commands(node.take_command_records())

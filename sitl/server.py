@@ -520,6 +520,10 @@ class PlantServer:
                 f"hellos={c.hellos} peers={c.peers} slips={c.slips} timeouts={c.timeouts} "
                 f"rto_ms={self.republish_interval_s() * 1e3:.2f} "
                 f"session={self.session_id:06x}")
+        if self.signer is not None:  # MAVLink 2 signing: what the check dropped, by reason
+            v = self.signer.counters
+            line += (f" signing_dropped={c.signing_dropped} unsigned={v.unsigned} "
+                     f"bad_signature={v.bad_signature} replay={v.replay}")
         if self.sim_params is not None:
             p = self.sim_params.counters
             line += (f" sim_params={p.requests} sim_set={p.accepted} "

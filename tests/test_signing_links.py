@@ -233,6 +233,21 @@ def test_signer_timestamps_persist_beside_the_key(tmp_path):
     assert s3.verify(peer.sign(encode_actuator_controls(0, 0.0, 0.0, 0.0, 0.5, 0)))
 
 
+def test_signing_renews_the_reservation_when_half_used(tmp_path):
+    # the compiled signer says when its timestamp reaches the persisting mark (half of the
+    # reservation used): a reservation of 1 ms (100 timestamps) is extended by 100 every 100
+    # frames, and the file always stays above every timestamp handed out (a crash at any
+    # point restarts above them)
+    store = TimestampStore(tmp_path / "k.timestamp", reserve_s=0.001)
+    signer = FrameSigner(KEY, store=store, now_unix_s=UNIX_S)
+    frame = encode_actuator_controls(0, 0.0, 0.0, 0.0, 0.5, 0)
+    first = store.writes
+    for _ in range(500):
+        signer.sign(frame)
+        assert int(store.path.read_text()) >= signer.timestamp  # the next one, unused
+    assert store.writes - first == 5
+
+
 def test_signed_lockstep_flies_as_unsigned(trimmed):  # noqa: F811
     from sitl.clock import PacingConfig
     from sitl.server import PlantServer, ServerConfig

@@ -108,6 +108,8 @@ _STATE_LEN = _TABLE_AT + 16 * _MAX_FRAMES
 # timestamp, ordered; see _check_frames)
 _V_TS, _V_LINK, _V_HOT, _V_HOT_TS = 0, 1, 2, 3
 _V_VERDICT, _V_FRAMES, _V_MIXED, _V_STREAM, _V_FIRST, _V_LAST, _V_ORDERED = 4, 5, 6, 7, 8, 9, 10
+# the outgoing timestamp at which the reservation in the store is half used (persist due)
+_V_PERSIST = 11
 
 
 @nb.njit(cache=True)
@@ -132,8 +134,10 @@ def _flag_deltas():
 @nb.njit(cache=True)
 def _sign_frames(buf, st, out):
     """Sign ``buf`` (bytes) into ``out`` (uint8, at least :func:`_signed_size` bytes) with
-    the signer state ``st`` (see :meth:`FrameSigner.sign`); returns the length written. The
-    timestamp and the link id are ``st``'s variables; the timestamp moves on by one per
+    the signer state ``st`` (see :meth:`FrameSigner.sign`); returns the length written, or
+    its bitwise complement (``~length``, negative) when the timestamp has reached the
+    persisting mark ``_V_PERSIST`` (so that the caller needs no second look at the state).
+    The timestamp and the link id are ``st``'s variables; the timestamp moves on by one per
     frame signed."""
     v = st[_VARS_AT:_TABLE_AT].view(np.int64)
     ts = v[_V_TS]
@@ -182,7 +186,7 @@ def _sign_frames(buf, st, out):
             o += 1
         i = end
     v[_V_TS] = ts
-    return o
+    return ~o if ts >= v[_V_PERSIST] else o
 
 
 @nb.njit(cache=True)
@@ -315,7 +319,9 @@ class FrameSigner:
         self._streams: dict[int, int] = {}
         self._out = np.empty(_signed_size(1024), dtype=np.uint8)  # _sign_frames' output
         self._out_view = self._out.data
-        self._persist_at = 0 if store is not None else TIMESTAMP_MAX + 1  # memory only: never
+        self._fits = 1024  # the longest datagram _out holds signed
+        # the persisting mark: 0 (due at once) with a store, above any timestamp without
+        self._vars[_V_PERSIST] = 0 if store is not None else TIMESTAMP_MAX + 1
         self._persist()
         # Load the compiled kernels now (numba's first use in a process can take seconds
         # under load), so that the first sample of a link is not late: a signed empty frame,
@@ -344,7 +350,7 @@ class FrameSigner:
     def _persist(self) -> None:
         st = self.store
         if st is not None and st.note(self.timestamp):
-            self._persist_at = st.reserved - st.reserve // 2
+            self._vars[_V_PERSIST] = st.reserved - st.reserve // 2
 
     # --- output -----------------------------------------------------------------------------
     def sign(self, datagram: bytes) -> bytes:
@@ -355,11 +361,13 @@ class FrameSigner:
         :data:`autopilot.protocol.sha256.keyed_sha256`."""
         if type(datagram) is not bytes:
             datagram = bytes(datagram)  # one compiled specialisation
-        if len(self._out) < _signed_size(len(datagram)):
-            self._out = np.empty(_signed_size(len(datagram)), dtype=np.uint8)
+        if len(datagram) > self._fits:
+            self._fits = len(datagram)
+            self._out = np.empty(_signed_size(self._fits), dtype=np.uint8)
             self._out_view = self._out.data
         n = _sign_frames(datagram, self._st, self._out)
-        if self._vars[_V_TS] >= self._persist_at:
+        if n < 0:  # the reservation is half used: persist it (one file write per ~30 s)
+            n = ~n
             self._persist()
         return self._out_view[:n].tobytes()
 
