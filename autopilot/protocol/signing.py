@@ -146,9 +146,11 @@ class TimestampStore:
 
     The file holds one decimal integer, a *reservation*: every timestamp handed out so far is
     below it. :meth:`note` rewrites it to ``timestamp + reserve`` only once the link's
-    timestamp has used half of the present reservation, so writes are rare (about once per
-    ``reserve/2`` of clock, default 30 s) and a crash loses nothing: the next start begins at
-    the reservation, which is above anything sent before.
+    timestamp has used half of the present reservation, to ``reserve`` above the old
+    reservation (it is already above the timestamp), so writes are rare (the first after
+    ``reserve/2`` of clock, then once per ``reserve``: 60 s by default;
+    tests/test_signing_links.py counts them) and a crash loses nothing: the next start begins
+    at the reservation, which is above anything sent before.
     """
 
     def __init__(self, path: str | os.PathLike[str], reserve_s: float = 60.0) -> None:
