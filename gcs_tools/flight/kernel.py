@@ -161,6 +161,13 @@ def frame_values_of(x, u, y):
     """``sitl.sensors.frame_values(x, u, params)`` from ``y = plant_outputs(x, u, params)``
     (the loop has ``y`` already; a test holds the two equal)."""
     v = np.empty(sn.N_VALUES)
+    frame_values_into(x, u, y, v)
+    return v
+
+
+@nb.njit(cache=True)
+def frame_values_into(x, u, y, v):
+    """:func:`frame_values_of` into ``v`` (the loop's own vector: nothing allocated per row)."""
     v[sn.V_N], v[sn.V_E], v[sn.V_D] = x[0], x[1], x[2]
     v[sn.V_U], v[sn.V_V], v[sn.V_W] = x[3], x[4], x[5]
     n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
@@ -174,7 +181,6 @@ def frame_values_of(x, u, y):
     v[sn.V_POWER], v[sn.V_THRUST], v[sn.V_MACH] = x[13], y[Y_THRUST], y[Y_MACH]
     v[sn.V_OOR] = 1.0 if y[Y_AERO_OOR] > 0.0 else 0.0
     v[sn.V_PALT] = -x[2]  # pressure altitude: the barometer's (sitl.sensors.frame_values)
-    return v
 
 
 @nb.njit(cache=True)
@@ -185,11 +191,17 @@ def wire_values(x, u, y, w):
     return wire_of_values(frame_values_of(x, u, y), w)
 
 
+@nb.njit(cache=True, inline="always")
+def _f32(v):
+    """``v`` rounded to float32 (as a float32 array element stores it), as a float."""
+    return float(np.float32(v))
+
+
 @nb.njit(cache=True)
 def wire_of_values(v, w):
     """:func:`wire_values` of published values ``v`` (``frame_values``' layout, after the
     sensor errors when there are some)."""
-    f = np.empty(_NW)
+    f = w  # the float64 values first, each then replaced by its float32 rounding
     f[_S0 + 0], f[_S0 + 1], f[_S0 + 2] = v[sn.V_AX], v[sn.V_AY], v[sn.V_AZ]
     f[_S0 + 3], f[_S0 + 4], f[_S0 + 5] = v[sn.V_P], v[sn.V_Q], v[sn.V_R]
     f[_S0 + 6], f[_S0 + 7], f[_S0 + 8] = 0.0, 0.0, 0.0
@@ -208,12 +220,12 @@ def wire_of_values(v, w):
            v[sn.V_THRUST], v[sn.V_MACH], v[sn.V_QBAR], v[sn.V_OOR], 0.0)
     for k in range(11):
         f[_C0 + k] = act[k]
-    f32 = np.empty(1, dtype=np.float32)
     ok = True
     for k in range(_NW):
-        f32[0] = f[k]
-        w[k] = f32[0]
-        ok &= not (np.isinf(f32[0]) and not np.isinf(f[k]))
+        fk = f[k]
+        r = _f32(fk)
+        w[k] = r
+        ok &= not (math.isinf(r) and not math.isinf(fk))
     return ok
 
 
@@ -264,22 +276,20 @@ def law_nav(nav, a):
 def wire_command(out, u_next):
     """HIL_ACTUATOR_CONTROLS of the law output ``out`` through ``encode_actuator_controls``
     and ``ActuatorDecoder``: the controls the plant applies into ``u_next`` (throttle,
-    elevator, aileron, rudder); False for a frame the decoder drops (NaN)."""
-    c = np.empty(4)
+    elevator, aileron, rudder); False for a frame the decoder drops (NaN: ``u_next`` then
+    holds scratch values). Nothing is allocated: ``u_next`` holds the channels meanwhile."""
+    c = u_next  # the channels first (CH_* order), then the controls in their place
     c[_CH_AIL] = out[law.O_DA] / _AIL_LIM
     c[_CH_ELE] = out[law.O_DE] / _EL_LIM
     c[_CH_RUD] = out[law.O_DR] / _RUD_LIM
     c[_CH_THR] = out[law.O_THR]
-    f32 = np.empty(1, dtype=np.float32)
     overflow = False
     for j in range(4):
-        f32[0] = c[j]
-        overflow |= np.isinf(f32[0]) and not np.isinf(c[j])
+        overflow |= math.isinf(_f32(c[j])) and not math.isinf(c[j])
     for j in range(4):
         if overflow and abs(c[j]) > _F32_MAX:  # pymavlink refuses: the channel goes as inf
             c[j] = math.copysign(math.inf, c[j])
-        f32[0] = c[j]
-        c[j] = f32[0]
+        c[j] = _f32(c[j])
     ail, ele, rud, thr = c[_CH_AIL], c[_CH_ELE], c[_CH_RUD], c[_CH_THR]
     if ail != ail or ele != ele or rud != rud or thr != thr:
         return False
@@ -313,21 +323,23 @@ def _record(row, cols, x, u, y, nav, out, diag_cols, diag_idx, diag_scale):
 
 
 @nb.njit(cache=True)
-def _observe(k, period_usec, x, u, params, y, w, nav):
+def _observe(k, period_usec, x, u, params, y, w, nav, v):
     """Steps 1-2 of row ``k``: outputs, divergence, the frame as decoded; ``(ok, loads)``,
-    not ok: Python. ``loads`` (``plant_loads`` at ``x``) also start the next RK4 step."""
+    not ok: Python. ``loads`` (``plant_loads`` at ``x``) also start the next RK4 step;
+    ``v`` (``sn.N_VALUES``) takes the frame's values."""
     loads = plant_loads(x, u, params)
     plant_outputs_from_loads(x, params, loads, y)
     if _diverged(x, y):
         return False, loads
-    if not wire_values(x, u, y, w):
+    frame_values_into(x, u, y, v)
+    if not wire_of_values(v, w):
         return False, loads
     decode_nav(k * period_usec, w, nav)
     return True, loads
 
 
 @nb.njit(cache=True)
-def _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v_out):
+def _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v, v_out):
     """:func:`_observe` with the plant environment ``env`` (``kernel_env``): the plant
     under ``PlantEnvironment.inputs``, the frame through the sensor channel (pending);
     ``(ok, loads)`` (``plant_loads`` at ``x`` under those inputs: ``kernel_env.env_advance``
@@ -337,7 +349,7 @@ def _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext, v_out):
     plant_outputs_from_loads(x, params, loads, y)
     if _diverged(x, y):
         return False, loads
-    v = frame_values_of(x, ext, y)
+    frame_values_into(x, ext, y, v)
     if env[ke.H_SENS] != 0.0:
         ke.env_sensors(env, v, v_out)
         v = v_out
@@ -411,6 +423,7 @@ def _fly_rows(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, pa
     computed once."""
     has_env = env.size > 0
     ext = np.empty(N_INPUT)
+    v_frame = np.empty(sn.N_VALUES)
     v_out = np.empty(sn.N_VALUES)
     noise_row = np.empty((1, ke.N_NOISE))
     out6 = np.empty(6)
@@ -429,9 +442,9 @@ def _fly_rows(k, k_end, n_rows, observed, period_usec, plant_dt, plant_steps, pa
         if not observed:
             if has_env:
                 ok, loads = _observe_env(k, period_usec, x, u, params, y, w, nav, env, ext,
-                                         v_out)
+                                         v_frame, v_out)
             else:
-                ok, loads = _observe(k, period_usec, x, u, params, y, w, nav)
+                ok, loads = _observe(k, period_usec, x, u, params, y, w, nav, v_frame)
             if not ok:
                 return k, PYTHON
         if k == k_end:
