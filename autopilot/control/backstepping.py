@@ -91,21 +91,28 @@ COS_THETA_MIN = math.cos(80.0 * math.pi / 180.0)
 @njit(cache=True)
 def solve3(a, y):
     """Solve the 3x3 system ``a x = y`` by cofactors (zeros if singular)."""
-    a00, a01, a02 = a[0, 0], a[0, 1], a[0, 2]
-    a10, a11, a12 = a[1, 0], a[1, 1], a[1, 2]
-    a20, a21, a22 = a[2, 0], a[2, 1], a[2, 2]
+    x = np.zeros(3)
+    x[0], x[1], x[2] = solve3_rows((a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2],
+                                    a[2, 0], a[2, 1], a[2, 2]), (y[0], y[1], y[2]))
+    return x
+
+
+@njit(cache=True)
+def solve3_rows(a, y):
+    """:func:`solve3` of ``a`` given as its 9 entries row by row and ``y`` as a 3-tuple; the
+    solution as a 3-tuple (the hot loop's form: nothing allocated)."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = a
     c00 = a11 * a22 - a12 * a21
     c01 = a12 * a20 - a10 * a22
     c02 = a10 * a21 - a11 * a20
     det = a00 * c00 + a01 * c01 + a02 * c02
-    x = np.zeros(3)
     if abs(det) < 1e-14:
-        return x
+        return 0.0, 0.0, 0.0
     inv = 1.0 / det
-    x[0] = (c00 * y[0] + (a02 * a21 - a01 * a22) * y[1] + (a01 * a12 - a02 * a11) * y[2]) * inv
-    x[1] = (c01 * y[0] + (a00 * a22 - a02 * a20) * y[1] + (a02 * a10 - a00 * a12) * y[2]) * inv
-    x[2] = (c02 * y[0] + (a01 * a20 - a00 * a21) * y[1] + (a00 * a11 - a01 * a10) * y[2]) * inv
-    return x
+    y0, y1, y2 = y
+    return ((c00 * y0 + (a02 * a21 - a01 * a22) * y1 + (a01 * a12 - a02 * a11) * y2) * inv,
+            (c01 * y0 + (a00 * a22 - a02 * a20) * y1 + (a02 * a10 - a00 * a12) * y2) * inv,
+            (c02 * y0 + (a01 * a20 - a00 * a21) * y1 + (a00 * a11 - a01 * a10) * y2) * inv)
 
 
 @njit(cache=True)
@@ -115,6 +122,20 @@ def design_x1(c, ac, alpha, beta, phi, theta, airspeed, rho, thrust, u0, bias):
     Forces at zero rates with the surfaces at ``u0`` plus the coefficient ``bias``
     (CX, CY, CZ); ``thrust`` [N] along body x; ``rho`` [kg/m^3].
     """
+    f, g = design_x1_rows(c, ac, alpha, beta, phi, theta, airspeed, rho, thrust, u0, bias)
+    f1 = np.zeros(3)
+    f1[0], f1[1] = f[0], f[1]
+    g1 = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            g1[i, j] = g[3 * i + j]
+    return f1, g1
+
+
+@njit(cache=True)
+def design_x1_rows(c, ac, alpha, beta, phi, theta, airspeed, rho, thrust, u0, bias):
+    """:func:`design_x1` as tuples, ``f1`` (3) and ``G1``'s 9 entries row by row (the hot
+    loop's form: nothing allocated)."""
     m = ac[AC_MASS]
     s = ac[AC_S]
     b = ac[AC_B]
@@ -130,25 +151,18 @@ def design_x1(c, ac, alpha, beta, phi, theta, airspeed, rho, thrust, u0, bias):
     # tan(theta) of the roll kinematics, bounded at 80 deg (Assumption 3 keeps |theta| below
     # pi/2; the bound keeps G1 finite if the aircraft goes through the vertical anyway)
     tt = st / max(ct, COS_THETA_MIN)
-    f1 = np.zeros(3)
     # alpha row: (-sin a X + cos a Z)/(m V cos b) + gravity (exact S&L wind-axis form)
-    f1[0] = (-sa * fx + ca * fz) / (m * v * cb) + g / (v * cb) * (ca * cp * ct + sa * st)
+    f10 = (-sa * fx + ca * fz) / (m * v * cb) + g / (v * cb) * (ca * cp * ct + sa * st)
     # beta row: the Z term is -sin a sin b Z (ERRATA: the paper prints +)
-    f1[1] = ((-ca * sb * fx + cb * fy - sa * sb * fz) / (m * v)
-             + g / v * (ca * sb * st + cb * sp * ct - sa * sb * cp * ct))
+    f11 = ((-ca * sb * fx + cb * fy - sa * sb * fz) / (m * v)
+           + g / v * (ca * sb * st + cb * sp * ct - sa * sb * cp * ct))
     cxq, cyp, cyr, czq = morelli_rate_derivatives(c, alpha)
     k = rho * s / (4.0 * m)  # qbar S (c/2V) / (m V) = rho S c / (4 m)
-    g1 = np.zeros((3, 3))
-    g1[0, 0] = -ca * tb
-    g1[0, 1] = 1.0 + k * cbar * (-sa * cxq + ca * czq) / cb
-    g1[0, 2] = -sa * tb
-    g1[1, 0] = sa + k * b * cb * cyp
-    g1[1, 1] = k * cbar * (-ca * sb * cxq - sa * sb * czq)
-    g1[1, 2] = -ca + k * b * cb * cyr
-    g1[2, 0] = 1.0
-    g1[2, 1] = sp * tt
-    g1[2, 2] = cp * tt
-    return f1, g1
+    g1 = (-ca * tb, 1.0 + k * cbar * (-sa * cxq + ca * czq) / cb, -sa * tb,
+          sa + k * b * cb * cyp, k * cbar * (-ca * sb * cxq - sa * sb * czq),
+          -ca + k * b * cb * cyr,
+          1.0, sp * tt, cp * tt)
+    return (f10, f11, 0.0), g1
 
 
 @njit(cache=True)
@@ -190,11 +204,24 @@ def design_x2(c, ac, alpha, beta, p, q, r, airspeed, rho, u0):
 @njit(cache=True)
 def x2d_function(c, ac, x1, theta, chi, x1d, x1d_dot, k1, ki, airspeed, rho, thrust, u0, bias):
     """Virtual control ``x2d = G1^-1 (-K1 z1 - K_I chi - f1 + x1d_dot)`` (Eq. 14 corrected)."""
-    f1, g1 = design_x1(c, ac, x1[0], x1[1], x1[2], theta, airspeed, rho, thrust, u0, bias)
-    rhs = np.empty(3)
-    for i in range(3):
-        rhs[i] = -k1 * (x1[i] - x1d[i]) - ki[i] * chi[i] - f1[i] + x1d_dot[i]
-    return solve3(g1, rhs)
+    x = x2d_rows(c, ac, (x1[0], x1[1], x1[2]), theta, (chi[0], chi[1], chi[2]),
+                 (x1d[0], x1d[1], x1d[2]), (x1d_dot[0], x1d_dot[1], x1d_dot[2]), k1, ki,
+                 airspeed, rho, thrust, u0, bias)
+    out = np.empty(3)
+    out[0], out[1], out[2] = x
+    return out
+
+
+@njit(cache=True)
+def x2d_rows(c, ac, x1, theta, chi, x1d, x1d_dot, k1, ki, airspeed, rho, thrust, u0, bias):
+    """:func:`x2d_function` on 3-tuples ``x1``, ``chi``, ``x1d``, ``x1d_dot``, the result a
+    3-tuple (the central difference's form: nothing allocated)."""
+    f1, g1 = design_x1_rows(c, ac, x1[0], x1[1], x1[2], theta, airspeed, rho, thrust, u0,
+                            bias)
+    rhs = (-k1 * (x1[0] - x1d[0]) - ki[0] * chi[0] - f1[0] + x1d_dot[0],
+           -k1 * (x1[1] - x1d[1]) - ki[1] * chi[1] - f1[1] + x1d_dot[1],
+           -k1 * (x1[2] - x1d[2]) - ki[2] * chi[2] - f1[2] + x1d_dot[2])
+    return solve3_rows(g1, rhs)
 
 
 @njit(cache=True)
@@ -208,10 +235,13 @@ def _first_step(f1, g1, x1, x2, x1d, x1d_dot, chi, chi_gate, k1, ki):
         x1_dot[i] = f1[i] + g1[i, 0] * x2[0] + g1[i, 1] * x2[1] + g1[i, 2] * x2[2]
         z1[i] = x1[i] - x1d[i]
         chi_dot[i] = chi_gate[i] * z1[i]
-    rhs = np.empty(3)
-    for i in range(3):
-        rhs[i] = -k1 * z1[i] - ki[i] * chi[i] - f1[i] + x1d_dot[i]
-    return x1_dot, z1, chi_dot, solve3(g1, rhs)
+    rhs = (-k1 * z1[0] - ki[0] * chi[0] - f1[0] + x1d_dot[0],
+           -k1 * z1[1] - ki[1] * chi[1] - f1[1] + x1d_dot[1],
+           -k1 * z1[2] - ki[2] * chi[2] - f1[2] + x1d_dot[2])
+    x2d = np.empty(3)
+    x2d[0], x2d[1], x2d[2] = solve3_rows((g1[0, 0], g1[0, 1], g1[0, 2], g1[1, 0], g1[1, 1],
+                                          g1[1, 2], g1[2, 0], g1[2, 1], g1[2, 2]), rhs)
+    return x1_dot, z1, chi_dot, x2d
 
 
 @njit(cache=True)
@@ -220,11 +250,17 @@ def _second_step(f2, g2, x2, z1, g1, x2d, x2d_dot, chi, k1, k2, ki, u0, d2):
     u = u0 + g2^-1 (-K2 z2 - G1' z1 - F2 - d2 + x2d_dot) and the Lyapunov values and rates;
     ``f2``, ``g2`` are :func:`design_x2` at the state and ``u0``."""
     z2 = x2 - x2d
-    nu = np.empty(3)
+    g1tz1 = (g1[0, 0] * z1[0] + g1[1, 0] * z1[1] + g1[2, 0] * z1[2],
+             g1[0, 1] * z1[0] + g1[1, 1] * z1[1] + g1[2, 1] * z1[2],
+             g1[0, 2] * z1[0] + g1[1, 2] * z1[1] + g1[2, 2] * z1[2])
+    nu = (-k2 * z2[0] - g1tz1[0] - f2[0] - d2[0] + x2d_dot[0],
+          -k2 * z2[1] - g1tz1[1] - f2[1] - d2[1] + x2d_dot[1],
+          -k2 * z2[2] - g1tz1[2] - f2[2] - d2[2] + x2d_dot[2])
+    du = solve3_rows((g2[0, 0], g2[0, 1], g2[0, 2], g2[1, 0], g2[1, 1], g2[1, 2], g2[2, 0],
+                      g2[2, 1], g2[2, 2]), nu)
+    u = np.empty(3)
     for i in range(3):
-        g1tz1 = g1[0, i] * z1[0] + g1[1, i] * z1[1] + g1[2, i] * z1[2]
-        nu[i] = -k2 * z2[i] - g1tz1 - f2[i] - d2[i] + x2d_dot[i]
-    u = u0 + solve3(g2, nu)
+        u[i] = u0[i] + du[i]
     v1, v2 = lyapunov_values(z1, z2, chi, ki)
     v1_dot, v2_dot = lyapunov_design_rates(z1, z2, g1, k1, k2)
     return u, z2, v1, v2, v1_dot, v2_dot
@@ -255,6 +291,13 @@ def backstepping_law(c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot, x1d_ddot
                                  bias, d2, fd_step)
 
 
+@njit(cache=True, inline="always")
+def _along(x, x_dot, h):
+    """``x + h x_dot`` of 3-vectors as a 3-tuple (``h`` negative: ``x - |h| x_dot``, the
+    same numbers as the subtraction)."""
+    return (x[0] + h * x_dot[0], x[1] + h * x_dot[1], x[2] + h * x_dot[2])
+
+
 @njit(cache=True)
 def backstepping_law_from(f1, g1, f2, g2, c, ac, x1, x2, theta, chi, chi_gate, x1d, x1d_dot,
                           x1d_ddot, k1, k2, ki, airspeed, rho, thrust, u0, bias, d2, fd_step):
@@ -267,24 +310,12 @@ def backstepping_law_from(f1, g1, f2, g2, c, ac, x1, x2, theta, chi, chi_gate, x
     # x2d_dot: central difference of x2d along the model flow (V, rho, T, u0, bias frozen);
     # one set of work vectors serves both sides, filled as x + h x_dot, then x - h x_dot
     h = fd_step
-    xs = np.empty(3)
-    cs = np.empty(3)
-    rs = np.empty(3)
-    ds = np.empty(3)
-    for i in range(3):
-        xs[i] = x1[i] + h * x1_dot[i]
-        cs[i] = chi[i] + h * chi_dot[i]
-        rs[i] = x1d[i] + h * x1d_dot[i]
-        ds[i] = x1d_dot[i] + h * x1d_ddot[i]
-    x2d_p = x2d_function(c, ac, xs, theta + h * theta_dot, cs, rs, ds, k1, ki, airspeed, rho,
-                         thrust, u0, bias)
-    for i in range(3):
-        xs[i] = x1[i] - h * x1_dot[i]
-        cs[i] = chi[i] - h * chi_dot[i]
-        rs[i] = x1d[i] - h * x1d_dot[i]
-        ds[i] = x1d_dot[i] - h * x1d_ddot[i]
-    x2d_m = x2d_function(c, ac, xs, theta - h * theta_dot, cs, rs, ds, k1, ki, airspeed, rho,
-                         thrust, u0, bias)
+    x2d_p = x2d_rows(c, ac, _along(x1, x1_dot, h), theta + h * theta_dot,
+                     _along(chi, chi_dot, h), _along(x1d, x1d_dot, h),
+                     _along(x1d_dot, x1d_ddot, h), k1, ki, airspeed, rho, thrust, u0, bias)
+    x2d_m = x2d_rows(c, ac, _along(x1, x1_dot, -h), theta - h * theta_dot,
+                     _along(chi, chi_dot, -h), _along(x1d, x1d_dot, -h),
+                     _along(x1d_dot, x1d_ddot, -h), k1, ki, airspeed, rho, thrust, u0, bias)
     two_h = 2.0 * h
     x2d_dot = np.empty(3)
     for i in range(3):
@@ -305,12 +336,19 @@ def moment_bias_step(d2, x2_prev, a_prev, x2, a_now, dt, tau):
     surfaces [rad/s^2]. The raw bias ``(x2 - x2_prev)/dt - (a_prev + a_now)/2`` is exact to
     O(dt^2) for a constant model error; ``tau`` [s] is the low-pass time constant.
     """
-    k = 1.0 - math.exp(-dt / tau) if tau > 1e-9 else 1.0
     out = np.empty(3)
-    for i in range(3):
-        raw = (x2[i] - x2_prev[i]) / dt - 0.5 * (a_prev[i] + a_now[i])
-        out[i] = d2[i] + k * (raw - d2[i])
+    out[0], out[1], out[2] = moment_bias_rows(d2, x2_prev, a_prev, x2, a_now, dt, tau)
     return out
+
+
+@njit(cache=True)
+def moment_bias_rows(d2, x2_prev, a_prev, x2, a_now, dt, tau):
+    """:func:`moment_bias_step` as a 3-tuple (the control step's form: nothing allocated)."""
+    k = 1.0 - math.exp(-dt / tau) if tau > 1e-9 else 1.0
+    r0 = (x2[0] - x2_prev[0]) / dt - 0.5 * (a_prev[0] + a_now[0])
+    r1 = (x2[1] - x2_prev[1]) / dt - 0.5 * (a_prev[1] + a_now[1])
+    r2 = (x2[2] - x2_prev[2]) / dt - 0.5 * (a_prev[2] + a_now[2])
+    return d2[0] + k * (r0 - d2[0]), d2[1] + k * (r1 - d2[1]), d2[2] + k * (r2 - d2[2])
 
 
 @njit(cache=True)

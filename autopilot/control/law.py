@@ -56,7 +56,7 @@ from autopilot.control.backstepping import (
     design_x1_vv,
     design_x2,
     gravity_direction,
-    moment_bias_step,
+    moment_bias_rows,
     solve3,
 )
 from autopilot.control.envelope import (
@@ -243,7 +243,7 @@ def _update_estimates_at(c, ac, eng, mem, nav, dt, tau_bias, tau_inv, tau_moment
     dtm = nav[N_TIME] - mem[M_TPREV]
     if dtm >= MOMENT_BIAS_MIN_DT_S:
         if dtm <= max_gap:
-            d2 = moment_bias_step(mem[M_D2:M_D2 + 3], mem[M_X2PREV:M_X2PREV + 3],
+            d2 = moment_bias_rows(mem[M_D2:M_D2 + 3], mem[M_X2PREV:M_X2PREV + 3],
                                   mem[M_A2PREV:M_A2PREV + 3], x2, a_now, dtm, tau_moment)
             for i in range(3):
                 mem[M_D2 + i] = d2[i]
@@ -485,10 +485,10 @@ def _lateral_commands(P, ac, nav, tgt, nz_d, out):
 @njit(cache=True)
 def _hedge(P, mem, u0, g1, g2):
     """Step 4a: pseudo-control hedge ``H G1 g2 (u_cmd(k-1) - u_meas(k))``, unbounded."""
-    du = mem[M_UDES:M_UDES + 3] - u0
-    w = np.empty(3)
-    for i in range(3):
-        w[i] = g2[i, 0] * du[0] + g2[i, 1] * du[1] + g2[i, 2] * du[2]
+    du = (mem[M_UDES] - u0[0], mem[M_UDES + 1] - u0[1], mem[M_UDES + 2] - u0[2])
+    w = (g2[0, 0] * du[0] + g2[0, 1] * du[1] + g2[0, 2] * du[2],
+         g2[1, 0] * du[0] + g2[1, 1] * du[1] + g2[1, 2] * du[2],
+         g2[2, 0] * du[0] + g2[2, 1] * du[1] + g2[2, 2] * du[2])
     hedge = np.empty(3)
     for i in range(3):
         hedge[i] = P[P_HEDGE_ALPHA + i] * (g1[i, 0] * w[0] + g1[i, 1] * w[1] + g1[i, 2] * w[2])
@@ -760,8 +760,9 @@ def control_step(P, c, ac, eng, mem_in, nav, tgt, dt):
 
         # Lyapunov rates along the model (with the moment bias d2 it cancels) with the
         # surfaces where they are (not where commanded)
-        z1_dot = x1_dot - x1d_dot
-        z2_dot = f2b + d2 - x2d_dot
+        z1_dot = (x1_dot[0] - x1d_dot[0], x1_dot[1] - x1d_dot[1], x1_dot[2] - x1d_dot[2])
+        z2_dot = (f2b[0] + d2[0] - x2d_dot[0], f2b[1] + d2[1] - x2d_dot[1],
+                  f2b[2] + d2[2] - x2d_dot[2])
         v1m, v2m = lyapunov_model_rates(z1, z2, chi, chi_dot, ki, z1_dot, z2_dot)
 
     out[O_DE] = u_cmd[0]
