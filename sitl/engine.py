@@ -10,6 +10,7 @@ is slower); thrust interpolates the idle, military and maximum tables in altitud
 from __future__ import annotations
 
 import json
+from functools import cache
 from importlib import resources
 
 import numpy as np
@@ -23,6 +24,13 @@ T_IDLE, T_MIL, T_MAX = range(3)
 
 
 def load_engine_tables() -> np.ndarray:
+    """:func:`_load_engine_tables`'s array, read once per process (a campaign worker builds the
+    parameters of every run's plant: ~20 ms of JSON each time otherwise); a fresh copy."""
+    return _load_engine_tables().copy()
+
+
+@cache
+def _load_engine_tables() -> np.ndarray:
     text = resources.files("sitl").joinpath("data/stevens_lewis_lofi_tables.json").read_text()
     raw = json.loads(text)
     axes = {name: raw["breakpoints"][name] for name in AXES}

@@ -6,7 +6,6 @@ as a fleet of one, ``gcs_tools.flight.batch.fly_many`` many)."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -145,7 +144,8 @@ class CompiledFleet:
             self.data, self.wire = self.flights[0].data, self.flights[0].wire
         else:
             self.data, self.wire = new_record(int(self.row0[-1]))
-        self.states = np.full((int(self.srow0[-1]), N_STATE + 3), math.nan)  # + the wind
+        # + the wind; empty: the kernel writes each row it flies, only those rows are read
+        self.states = np.empty((int(self.srow0[-1]), N_STATE + 3))
         for i, f in enumerate(self.flights):
             r0, r1 = self.row0[i], self.row0[i + 1]
             f.data, f.wire = self.data[r0:r1], self.wire[r0:r1]

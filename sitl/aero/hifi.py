@@ -15,6 +15,7 @@ elevator +-25 deg) the inputs are clamped to the table edge and the out-of-range
 from __future__ import annotations
 
 import json
+from functools import cache
 from importlib import resources
 
 import numpy as np
@@ -71,6 +72,13 @@ same axes share their interpolation cell); the data file must agree."""
 
 
 def load_hifi_tables() -> np.ndarray:
+    """:func:`_load_hifi_tables`'s array, read once per process (a campaign worker builds the
+    parameters of every run's plant: ~20 ms of JSON each time otherwise); a fresh copy."""
+    return _load_hifi_tables().copy()
+
+
+@cache
+def _load_hifi_tables() -> np.ndarray:
     """Read the packaged TP-1538 data file and pack it in ``TABLES`` order."""
     text = resources.files("sitl").joinpath("data/nasa_tr1538_hifi_tables.json").read_text()
     raw = json.loads(text)

@@ -11,6 +11,7 @@ set there. Coefficients are about x_cg_ref = 0.35 c_bar; the plant applies the C
 from __future__ import annotations
 
 import json
+from functools import cache
 from importlib import resources
 
 import numpy as np
@@ -29,6 +30,13 @@ DAMPING_ORDER = ("CXq", "CYr", "CYp", "CZq", "Clr", "Clp", "Cmq", "Cnr", "Cnp")
 
 
 def load_lofi_tables() -> np.ndarray:
+    """:func:`_load_lofi_tables`'s array, read once per process (a campaign worker builds the
+    parameters of every run's plant: ~20 ms of JSON each time otherwise); a fresh copy."""
+    return _load_lofi_tables().copy()
+
+
+@cache
+def _load_lofi_tables() -> np.ndarray:
     """Read the packaged S&L data file and pack it in ``TABLES`` order."""
     text = resources.files("sitl").joinpath("data/stevens_lewis_lofi_tables.json").read_text()
     raw = json.loads(text)
