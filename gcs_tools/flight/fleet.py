@@ -142,8 +142,14 @@ class CompiledFleet:
         self.srow0 = np.concatenate([[0], np.cumsum(srows)]).astype(np.int64)
         if n == 1:  # one flight (simulate): its own record, allocated empty already
             self.data, self.wire = self.flights[0].data, self.flights[0].wire
-        else:
-            self.data, self.wire = new_record(int(self.row0[-1]))
+        else:  # empty: every row a flight flies is written whole (the kernel's columns,
+            # tests/test_compiled_loop.py, or python_row's), and a result reads those rows
+            # only (the wind columns only when disturbed, when they are written too); no
+            # NaN pass over the whole batch's record (441 MB for 200 x 60 s) before flying
+            shape0 = new_record(0)
+            rows = int(self.row0[-1])
+            self.data = np.empty((rows, shape0[0].shape[1]))
+            self.wire = np.empty((rows, shape0[1].shape[1]))
         # + the wind; empty: the kernel writes each row it flies, only those rows are read
         self.states = np.empty((int(self.srow0[-1]), N_STATE + 3))
         for i, f in enumerate(self.flights):
