@@ -1,6 +1,7 @@
 """Per-piece cost of the compiled closed loop (``gcs_tools.flight.kernel``), in us per call.
 
-    .venv/bin/python benchmarks/profile_kernel.py [--scenario PATH] [--repeats 3]
+    .venv/bin/python benchmarks/profile_kernel.py [--scenario PATH] [--repeats 3] [--clock cpu]
+    NUMBA_NRT_STATS=1 .venv/bin/python benchmarks/profile_kernel.py   # + allocations per row
 
 Flies the scenario once through the kernel with the true state of every row kept, then
 times, each in a compiled loop over those rows: the observation (``plant_outputs``, the
@@ -14,6 +15,7 @@ through ``simulate`` (the kernel between command times). Wall-clock figures: the
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -39,9 +41,10 @@ def t_outputs(xs, us, params, n):
 
 @nb.njit(cache=True)
 def t_observe(xs, us, params, period_usec, n, y, w, nav):
+    v = np.empty(kn.sn.N_VALUES)
     acc = 0.0
     for k in range(n):
-        kn._observe(k, period_usec, xs[k], us[k], params, y, w, nav)
+        kn._observe(k, period_usec, xs[k], us[k], params, y, w, nav, v)
         acc += nav[0]
     return acc
 
@@ -50,8 +53,9 @@ def t_control(xs, us, params, period_usec, n, y, w, navs, P, coef, ac, eng, mem0
               clock0, period):
     # the frames first (not timed), then the law over them with the memory carried
     nav = np.empty(navs.shape[1])
+    v = np.empty(kn.sn.N_VALUES)
     for k in range(n):
-        kn._observe(k, period_usec, xs[k], us[k], params, y, w, nav)
+        kn._observe(k, period_usec, xs[k], us[k], params, y, w, nav, v)
         navs[k] = nav
     mem = mem0.copy()
     clock = clock0.copy()
@@ -121,13 +125,18 @@ def t_advance_kernel(xs, us, dt, steps, params, n):
     return acc
 
 
+CLOCK = time.perf_counter
+"""The clock of :func:`best_of` (``--clock cpu``: this thread's CPU time, steadier on a
+shared machine)."""
+
+
 def best_of(repeats: int, fn, *args) -> float:  # noqa: ANN001
     fn(*args)  # compile / warm
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn(*args)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, CLOCK() - t0)
     return best
 
 
@@ -136,7 +145,11 @@ def main() -> None:
     parser.add_argument("--scenario", default=str(HERE / "scenarios" / "long-300s.yaml"))
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--rows", type=int, default=10000, help="rows timed per piece")
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                        help="wall: perf_counter; cpu: the thread's CPU time")
     args = parser.parse_args()
+    global CLOCK
+    CLOCK = time.thread_time if args.clock == "cpu" else time.perf_counter
 
     import yaml
 
@@ -214,11 +227,21 @@ def main() -> None:
         print(f"  {k:34s} {v / n * 1e6:7.2f} us")
     walls = []
     for _ in range(rep):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         r = simulate(scenario)
-        walls.append(time.perf_counter() - t0)
+        walls.append(CLOCK() - t0)
     print(f"  simulate (kernel + Python at commands): {min(walls) / r.rows * 1e6:7.2f} us/row"
           f" over {r.rows} rows ({min(walls):.3f} s; first flight {first:.3f} s)")
+    if os.environ.get("NUMBA_NRT_STATS") == "1":  # numba counts its allocations then
+        from numba.core.runtime import rtsys
+
+        again = Flight(scenario)
+        fleet = fl.CompiledFleet([again])
+        s0 = rtsys.get_allocation_stats()
+        fleet.fly()
+        s1 = rtsys.get_allocation_stats()
+        print(f"  numba allocations per row (the whole flight in the kernel): "
+              f"{(s1.alloc - s0.alloc) / again.n_rows:.1f}")
 
 
 if __name__ == "__main__":
