@@ -235,6 +235,11 @@ def main() -> None:
     if os.environ.get("NUMBA_NRT_STATS") == "1":  # numba counts its allocations then
         from numba.core.runtime import rtsys
 
+        # numba's own kernel: the ahead-of-time build counts in its own runtime
+        fl.aot_or = lambda name, dispatcher: dispatcher
+        again = Flight(scenario)
+        fleet = fl.CompiledFleet([again])
+        fleet.fly()  # compiled (or loaded from the cache) first
         again = Flight(scenario)
         fleet = fl.CompiledFleet([again])
         s0 = rtsys.get_allocation_stats()
