@@ -10,6 +10,7 @@ without stepping twice.
 
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 import sys
@@ -21,6 +22,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from gcs_tools.cli import main as gcs_main
+from gcs_tools.flight.launcher import LaunchConfig, launch
 from gcs_tools.flight.scenario import parse_scenario
 from gcs_tools.flight.simulate import simulate
 from tests.launch_checks import check_launch_identity, our_processes, write_yaml
@@ -63,6 +65,27 @@ def test_offline_udp_max_and_udp_2x_are_byte_identical(short_yaml: Path, tmp_pat
     check_launch_identity(SHORT, tmp_path, capsys, speeds=("max", "2"),
                           scenario_yaml=short_yaml)
     assert our_processes(str(tmp_path)) == []
+
+
+def test_launcher_turns_off_the_telemetry_it_does_not_read(tmp_path: Path) -> None:
+    """Without a tlog the launcher asks the autopilot for none of its telemetry streams (it
+    merges the processes' own logs; at --speed max the streams would cost it more CPU than
+    the lockstep pair has to spare), so it receives a few messages per flight, not every
+    stream's; with a tlog it keeps them (a tlog is what any ground station sees)."""
+    from gcs_tools.recording.tlog import iter_tlog
+
+    scenario = parse_scenario({**SHORT, "duration_s": 10.0})
+    received = {}
+    for tlog in (None, tmp_path / "launch.tlog"):
+        said: list[str] = []
+        launch(scenario, tmp_path / ("logs-tlog" if tlog else "logs"), LaunchConfig(tlog=tlog),
+               say=said.append)
+        m = re.search(r"(\d+) messages received", " ".join(said))
+        assert m, said
+        received[tlog is not None] = int(m.group(1))
+    kinds = {msg.get_type() for _t, msg in iter_tlog(tmp_path / "launch.tlog")}
+    assert {"ATTITUDE", "VFR_HUD", "GLOBAL_POSITION_INT"} <= kinds
+    assert received[False] * 3 < received[True], received
 
 
 def test_figures_written(short_yaml: Path, tmp_path: Path) -> None:

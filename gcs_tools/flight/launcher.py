@@ -229,6 +229,8 @@ class _Link:
         self.holds: list[int] = []  # time_usec of HOLD notices
         self.rtt = _RoundTrip()
         self._requests = 0
+        self.received = 0
+        """Messages received from both processes (telemetry included)."""
 
     def request_compid(self) -> int:
         """The component id of the next request (:data:`REQUEST_COMPIDS`, in turn)."""
@@ -238,6 +240,7 @@ class _Link:
     def _seen(self, ev: Any) -> None:
         from gcs_tools.link.protocol import NamedInt, StatusText
 
+        self.received += 1
         if self.copies.repeat:
             return
         if isinstance(ev, StatusText):
@@ -403,6 +406,8 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
 
         link.set_hold(0, cfg.start_timeout_s)
         _wait_primed(link, ap, cfg.start_timeout_s)
+        if cfg.tlog is None:
+            _streams_off(link, cfg.ack_timeout_s)
         held = 0
         for at_usec in sorted({step_usec(c.at_s) for _i, c, _a, _cmds in plans}):
             if at_usec > end_usec:
@@ -429,6 +434,7 @@ def launch(scenario: Scenario, logs_dir: Path, config: LaunchConfig | None = Non
                           interval(held, end_usec + CONTROL_PERIOD_USEC))
     finally:
         if link is not None:
+            say(f"{link.received} messages received from the two processes")
             link.close()
         for p in reversed(procs):
             p.stop(cfg.stop_timeout_s)
@@ -464,6 +470,27 @@ def _wait_primed(link: _Link, ap: ChildProcess, timeout_s: float) -> None:
         time.sleep(0.01)
     raise LaunchError(f"the autopilot did not take the plant's first sample within "
                       f"{timeout_s:g} s")
+
+
+def _streams_off(link: _Link, timeout_s: float) -> None:
+    """Every telemetry stream of the autopilot off for the launcher (MAV_CMD_SET_MESSAGE_INTERVAL,
+    interval -1, this peer only), as a ground station asks for what it needs: the launcher
+    reads the processes' own logs, not telemetry, and at ``--speed max`` the default streams
+    are ~140 messages per simulated second that this process would decode on the cores the
+    lockstep pair flies on (300 s of flight: 42,000 messages, ~5 s of CPU). Kept when a tlog
+    is written: a tlog records what any ground station sees. The flight is the same either
+    way (telemetry never feeds back; tests/test_launcher.py)."""
+    from pymavlink.dialects.v20 import all as mav
+
+    from autopilot.mavlink.gcs.config import STREAMS
+
+    for name, msgid in STREAMS.items():
+        ack = link.command(link.autopilot, mav.MAV_CMD_SET_MESSAGE_INTERVAL,
+                           [float(msgid), -1.0, 0.0, 0.0, 0.0, 0.0, 0.0], timeout_s,
+                           f"COMMAND_ACK of the {name} stream off")
+        if ack.result != mav.MAV_RESULT_ACCEPTED:
+            raise LaunchError(f"the autopilot refused to stop its {name} stream "
+                              f"(result {ack.result})")
 
 
 def _send(link: _Link, cmd: Any, timeout_s: float) -> tuple[str, str]:
@@ -667,12 +694,12 @@ def _throttle_column() -> int:
 
 def _executed(record: dict[str, Any]) -> bool:
     """A command-log record of one of the launcher's commands, executed: not a repeat (a
-    resend or a duplicated datagram, answered and not executed) nor the launcher's
-    REQUEST_MESSAGEs while it waits for the reset."""
+    resend or a duplicated datagram, answered and not executed) nor the launcher's own
+    housekeeping (REQUEST_MESSAGEs while it waits for the reset, the streams turned off)."""
     from pymavlink.dialects.v20 import all as mav
 
-    return any(not repeat and cmd != mav.MAV_CMD_REQUEST_MESSAGE
-               for cmd, repeat in record.get("commands", ()))
+    own = (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_SET_MESSAGE_INTERVAL)
+    return any(not repeat and cmd not in own for cmd, repeat in record.get("commands", ()))
 
 
 def _specs(plans: list[Any], applied: list[AppliedCommand], commands_log: Path
