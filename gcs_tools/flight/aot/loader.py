@@ -48,8 +48,7 @@ def _source_files() -> list[Path]:
     files: list[Path] = []
     for package in ("sitl", "autopilot"):  # os.walk: a quarter of rglob's cost per process
         for directory, _, names in os.walk(root / package):
-            files += [Path(directory, n) for n in names if n.endswith((".py", ".json"))
-                      and Path(directory, n).suffix in (".py", ".json")]
+            files += [Path(directory, n) for n in names if n.endswith((".py", ".json"))]
     files += [flight / name for name in ("kernel.py", "kernel_env.py", "float_text.py")]
     files.append(build_dir() / "build.py")  # the signatures
     return sorted(files)
