@@ -226,7 +226,7 @@ class CommandLong:
 
 
 _ID_CONTROLS = fp.HIL_ACTUATOR_CONTROLS.msgid
-# MAVLink message ids (common.xml; held to pymavlink's dialect by tests/test_scenario_plain.py:
+# MAVLink message ids (common.xml; held to pymavlink's dialect by tests/test_startup.py:
 # the dialect itself is imported at the first frame pymavlink decodes)
 _ID_COMMAND_LONG = 76  # MAVLINK_MSG_ID_COMMAND_LONG
 _ID_PARAMS = frozenset((21, 20, 23))  # PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET
@@ -279,7 +279,7 @@ class ActuatorDecoder:
     def _decode(self, raw: bytes, what: str) -> Any:
         """pymavlink's decode of one frame (a ``Rejected`` naming ``what`` if it fails)."""
         if self._mav is None:
-            self._mav = fp._dialect().MAVLink(None)
+            self._mav = fp.dialect().MAVLink(None)
         try:
             m = self._mav.decode(bytearray(raw))
         except Exception as exc:  # noqa: BLE001 - pymavlink raises several types

@@ -35,6 +35,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+from autopilot.protocol import wire as fp  # pymavlink's dialect, on first use: offline, none
 from sitl.sky.sky import TURBULENCE_LEVELS, TurbulenceConfig
 from sitl.sky.wind import SteadyWind
 
@@ -134,12 +135,12 @@ class SimParamTable:
             if req.param_index >= len(SIM_PARAMS):
                 c.unknown += 1
                 return [_text(f"plant: no parameter index {req.param_index}",
-                              _mavlink().MAV_SEVERITY_WARNING)]
+                              fp.dialect().MAV_SEVERITY_WARNING)]
             name = SIM_PARAMS[req.param_index].name
         if name not in _INDEX:
             c.unknown += 1
             return [_text(f"plant: unknown parameter {name[:20]!r}",
-                          _mavlink().MAV_SEVERITY_WARNING)]
+                          fp.dialect().MAV_SEVERITY_WARNING)]
         if req.kind == "PARAM_REQUEST_READ":
             return [self._value(name)]
         spec = SIM_PARAMS[_INDEX[name]]
@@ -147,7 +148,7 @@ class SimParamTable:
         if why is not None:
             c.refused += 1
             # ArduPilot's answer to a refused set: the unchanged value, then the reason
-            return [self._value(name), _text(f"{name} {why}", _mavlink().MAV_SEVERITY_WARNING)]
+            return [self._value(name), _text(f"{name} {why}", fp.dialect().MAV_SEVERITY_WARNING)]
         value = float(req.param_value)
         c.accepted += 1
         if value != self.values[name]:
@@ -155,7 +156,7 @@ class SimParamTable:
             self._pending = True
         return [self._value(name),
                 _text(f"{name}={value:g} from t={time_us / 1e6:.3f}s",
-                      _mavlink().MAV_SEVERITY_INFO)]
+                      fp.dialect().MAV_SEVERITY_INFO)]
 
     @property
     def pending(self) -> bool:
@@ -184,17 +185,9 @@ class SimParamTable:
         return wind, turbulence
 
     def _value(self, name: str) -> Any:
-        return _mavlink().MAVLink_param_value_message(
-            name.encode("ascii"), self.values[name], _mavlink().MAV_PARAM_TYPE_REAL32,
+        return fp.dialect().MAVLink_param_value_message(
+            name.encode("ascii"), self.values[name], fp.dialect().MAV_PARAM_TYPE_REAL32,
             len(SIM_PARAMS), _INDEX[name])
-
-
-def _mavlink() -> Any:
-    """pymavlink's ``ardupilotmega`` dialect (imported on first use: ``sitl.link`` imports
-    this module, and the offline loop never answers a parameter request)."""
-    from pymavlink.dialects.v20 import ardupilotmega
-
-    return ardupilotmega
 
 
 def _refusal(spec: SimParamSpec, value: float) -> str | None:
@@ -209,7 +202,7 @@ def _refusal(spec: SimParamSpec, value: float) -> str | None:
 
 
 def _text(text: str, severity: int) -> Any:
-    return _mavlink().MAVLink_statustext_message(
+    return fp.dialect().MAVLink_statustext_message(
         severity, text[:_STATUSTEXT_LEN].encode("ascii", "replace"))
 
 

@@ -243,7 +243,7 @@ def test_a_range_end_sent_as_float32_is_that_end(trimmed):
     """PARAM_SET carries float32: 0.02, BS_MBIAS_TAU's lower end, arrives as 0.0199999995
     and is the end itself; a float32 value just outside an end is refused; the scenario
     check judges a value as the handler will."""
-    from gcs_tools.flight.scenario import _check_params
+    from gcs_tools.flight.scenario import check_params
 
     core = fresh_core(trimmed)
     lo = PARAM_TABLE["BS_MBIAS_TAU"].min_value
@@ -254,9 +254,9 @@ def test_a_range_end_sent_as_float32_is_that_end(trimmed):
     below = float(np.nextafter(np.float32(lo), np.float32(0.0)))
     res = C.handle(core, C.SetParam("BS_MBIAS_TAU", below))
     assert res.result == R.DENIED and "BS_MBIAS_TAU" in res.reason
-    _check_params({"BS_MBIAS_TAU": lo})
+    check_params({"BS_MBIAS_TAU": lo})
     with pytest.raises(ValueError, match="BS_MBIAS_TAU"):
-        _check_params({"BS_MBIAS_TAU": below})
+        check_params({"BS_MBIAS_TAU": below})
 
 
 def test_param_table_is_consistent():

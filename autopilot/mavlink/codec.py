@@ -290,7 +290,7 @@ class PlantFrameDecoder:
     def _other(self, msgid: int, sysid: int, compid: int, raw: bytes) -> OtherMessage | Rejected:
         try:
             if self._mav is None:  # decoder only: never sends
-                self._mav = fp._dialect().MAVLink(None, 0, 0)
+                self._mav = fp.dialect().MAVLink(None, 0, 0)
             msg = self._mav.decode(bytearray(raw))
         except Exception as exc:  # noqa: BLE001 - pymavlink raises MAVError and others
             self.stats.decode_errors += 1

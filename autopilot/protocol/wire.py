@@ -30,7 +30,7 @@ from typing import Any
 from autopilot import protocol
 
 
-def _dialect() -> Any:
+def dialect() -> Any:
     """pymavlink's ``ardupilotmega`` dialect, imported on first use (its generated module
     costs ~50 ms of start-up, and the offline loop decodes nothing that needs it)."""
     from pymavlink.dialects.v20 import ardupilotmega
@@ -43,7 +43,7 @@ try:  # fastcrc is a declared dependency; pymavlink's own X.25 is the fallback
 except ImportError:  # pragma: no cover - exercised only without fastcrc
 
     def _mcrf4xx(data: bytes, initial: int | None = None) -> int:  # type: ignore[misc]
-        crc = _dialect().x25crc(b"")
+        crc = dialect().x25crc(b"")
         crc.crc = 0xFFFF if initial is None else initial
         crc.accumulate(data)
         return int(crc.crc)
@@ -315,7 +315,7 @@ class Deframer:
             if spec is not None:
                 extra = spec[0]
             else:
-                cls = _dialect().mavlink_map.get(msgid)
+                cls = dialect().mavlink_map.get(msgid)
                 if cls is None:
                     st.unknown_msgid += 1
                     bad.append(Rejected(RejectReason.UNKNOWN_MSGID, f"msgid {msgid} at {i}"))

@@ -61,8 +61,12 @@ from typing import Any, Literal, TypeGuard
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from gcs_tools.flight.scenario import ScenarioError, format_validation_error, parse_scenario
-from gcs_tools.flight.scenario import _check_params as check_params
+from gcs_tools.flight.scenario import (
+    ScenarioError,
+    check_params,
+    format_validation_error,
+    parse_scenario,
+)
 
 RUNS_MAX = 1_000_000
 """Most runs a spec may ask for (more is a typo)."""

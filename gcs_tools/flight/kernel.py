@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 from functools import cache
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -79,9 +78,6 @@ from sitl.plant import (
     plant_xdot_from_loads,
 )
 from sitl.units import RAD_TO_DEG
-
-if TYPE_CHECKING:
-    pass
 
 REACHED = 0
 """The command row ``k1`` is observed (steps 1-2 done, nothing else): apply its commands."""
