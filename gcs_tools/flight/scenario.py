@@ -100,11 +100,15 @@ from gcs_tools.flight.scenario_plain import (  # the format's envelope, without 
     CLIMB_RATE_MAX_MPS,
     DURATION_MAX_S,
     MODE_NAMES,
+    NAME_MAX,
+    NAME_PATTERN,
     NZ_MAX_G,
     NZ_MIN_G,
     ROLL_MAX_DEG,
     TARGET_KEYS,
+    TARGET_RANGES,
     TURN_RATE_MAX_DEG_S,
+    XCG_RANGE,
     ScenarioError,
     check_params,
     read_document,
@@ -119,9 +123,6 @@ __all__ = ["AIRSPEED_MAX_MPS", "AIRSPEED_MIN_MPS", "ALPHA_MAX_DEG", "ALPHA_MIN_D
            "CommandStep", "Condition", "Expectation", "Scenario", "ScenarioError",
            "TrimCondition", "WaitStep", "check_params", "format_validation_error",
            "load_scenario", "parse_scenario", "resolve_alpha"]
-
-_check_params = check_params  # its name here before it moved (the campaign's spec uses it)
-
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 """Strict: a quoted "5" or a `true` where a number belongs is a mistake, not a number."""
@@ -138,7 +139,7 @@ class Aircraft(BaseModel):
 
     aero: Literal["hifi", "lofi"] = "hifi"
     """Aerodynamic model of the plant."""
-    xcg: float = Field(default=0.35, ge=0.2, le=0.5)
+    xcg: float = Field(default=0.35, ge=XCG_RANGE[0], le=XCG_RANGE[1])
     """Centre of gravity [fraction of the mean aerodynamic chord]."""
     plant: Literal["tp1538", "jsbsim"] = "tp1538"
     """The plant: ours (NASA TP-1538 data) or JSBSim's F-16 (``sitl.jsbsim``: its own
@@ -196,27 +197,26 @@ class _Targets(BaseModel):
 
     mode: Literal["ATTITUDE", "PILOT", "AUTOPILOT"] | None = None
     """Mode to select (applied before the targets of the same entry)."""
-    alpha_deg: float | None = _f(ALPHA_MIN_DEG, ALPHA_MAX_DEG)
+    alpha_deg: float | None = _f(*TARGET_RANGES["alpha_deg"])
     """Angle-of-attack target [deg] (ATTITUDE)."""
-    alpha_delta_deg: float | None = _f(ALPHA_MIN_DEG - ALPHA_MAX_DEG,
-                                       ALPHA_MAX_DEG - ALPHA_MIN_DEG)
+    alpha_delta_deg: float | None = _f(*TARGET_RANGES["alpha_delta_deg"])
     """Angle-of-attack target relative to the trim alpha [deg] (ATTITUDE)."""
-    beta_deg: float | None = _f(-BETA_MAX_DEG, BETA_MAX_DEG)
+    beta_deg: float | None = _f(*TARGET_RANGES["beta_deg"])
     """Sideslip target [deg] (ATTITUDE)."""
-    roll_deg: float | None = _f(-ROLL_MAX_DEG, ROLL_MAX_DEG)
+    roll_deg: float | None = _f(*TARGET_RANGES["roll_deg"])
     """Roll-angle target [deg]."""
-    nz_g: float | None = _f(NZ_MIN_G, NZ_MAX_G)
+    nz_g: float | None = _f(*TARGET_RANGES["nz_g"])
     """Load-factor target [g] (PILOT)."""
-    roll_rate_dps: float | None = _f(-360.0, 360.0)
+    roll_rate_dps: float | None = _f(*TARGET_RANGES["roll_rate_dps"])
     """Roll rate about the velocity vector [deg/s] (PILOT with the parameter
     PILOT_ROLL_MODE 1, with ``nz_g``; 0 holds the wings)."""
-    altitude_m: float | None = _f(ALTITUDE_MIN_M, ALTITUDE_MAX_M)
+    altitude_m: float | None = _f(*TARGET_RANGES["altitude_m"])
     """Altitude target [m] (AUTOPILOT)."""
-    climb_rate_mps: float | None = _f(-CLIMB_RATE_MAX_MPS, CLIMB_RATE_MAX_MPS)
+    climb_rate_mps: float | None = _f(*TARGET_RANGES["climb_rate_mps"])
     """Climb/descent rate to reach ``altitude_m`` at [m/s] (magnitude used)."""
-    airspeed_mps: float | None = _f(AIRSPEED_MIN_MPS, AIRSPEED_MAX_MPS)
+    airspeed_mps: float | None = _f(*TARGET_RANGES["airspeed_mps"])
     """Airspeed target [m/s] (every mode)."""
-    heading_deg: float | None = _f(-360.0, 360.0)
+    heading_deg: float | None = _f(*TARGET_RANGES["heading_deg"])
     """Heading target [deg] (AUTOPILOT heading hold)."""
     params: dict[str, float] | None = None
     """Autopilot parameters to set first: MAVLink name -> value in the parameter's unit
@@ -425,7 +425,7 @@ class Scenario(BaseModel):
 
     model_config = _STRICT
 
-    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")]
+    name: Annotated[str, Field(min_length=1, max_length=NAME_MAX, pattern=f"^{NAME_PATTERN}$")]
     """Identifier (used for output directories)."""
     aircraft: Aircraft = Field(default_factory=Aircraft)
     """Plant configuration."""

@@ -70,8 +70,10 @@ XCG_RANGE = (0.2, 0.5)
 """Centre-of-gravity range [fraction of the MAC] (``Aircraft.xcg``)."""
 NAME_MAX = 100
 """Longest scenario name (``Scenario.name``)."""
+NAME_PATTERN = r"[A-Za-z0-9_.-]+"
+"""What a scenario name is made of (``Scenario.name``: used for output directories)."""
 
-_NAME = re.compile(r"[A-Za-z0-9_.-]+")
+_NAME = re.compile(NAME_PATTERN)
 _EXACT_INT = 2**53  # larger ints do not convert to float exactly: leave them to the models
 
 
